@@ -1,0 +1,1 @@
+"""The `craft` command: the one place that imports every layer."""

@@ -1,0 +1,41 @@
+"""`craft`: collect, inspect, mix, train and evaluate stage-aware manipulation data on ROS 2.
+
+Each subcommand lives in its own module of craft_cli.commands exposing
+`register(subparsers)`; errors that a user can fix print one line and exit non-zero.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from craft_ros.errors import CraftError
+
+COMMANDS = (
+    "craft_cli.commands.launch",
+    "craft_cli.commands.bench",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every subcommand."""
+    parser = argparse.ArgumentParser(prog="craft", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name in COMMANDS:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        code = args.func(args)
+    except CraftError as e:
+        print(f"craft {args.command}: error: {e}", file=sys.stderr)
+        code = 2
+    except KeyboardInterrupt:
+        code = 130
+    sys.exit(code or 0)

@@ -1,0 +1,111 @@
+"""Rigid transforms: positions in metres, quaternions (x, y, z, w) as in ROS."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+
+def quat_from_euler(roll: float, pitch: float, yaw: float) -> Quat:
+    """Quaternion of fixed-axis roll-pitch-yaw (R = Rz(yaw) Ry(pitch) Rx(roll))."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    )
+
+
+def quat_to_matrix(q: Quat) -> NDArray[np.float64]:
+    """3x3 rotation matrix of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = q
+    n = x * x + y * y + z * z + w * w
+    if n < 1e-12:
+        raise ValueError("zero quaternion")
+    s = 2.0 / n
+    return np.array(
+        [
+            [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
+            [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
+            [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)],
+        ]
+    )
+
+
+def matrix_to_quat(m: NDArray[np.float64]) -> Quat:
+    """Unit quaternion (x, y, z, w) of a 3x3 rotation matrix, w >= 0."""
+    tr = float(m[0, 0] + m[1, 1] + m[2, 2])
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        q = ((m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s)
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
+        q = (0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s)
+    elif m[1, 1] > m[2, 2]:
+        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
+        q = ((m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s)
+    else:
+        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
+        q = ((m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s)
+    x, y, z, w = (float(v) for v in q)
+    if w < 0:
+        x, y, z, w = -x, -y, -z, -w
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    return (x / n, y / n, z / n, w / n)
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A rigid transform: child frame expressed in a parent frame."""
+
+    position: Vec3 = (0.0, 0.0, 0.0)
+    orientation: Quat = (0.0, 0.0, 0.0, 1.0)
+
+    @staticmethod
+    def from_matrix(t: NDArray[np.float64]) -> Pose:
+        """Pose of a 4x4 homogeneous matrix."""
+        p = t[:3, 3]
+        return Pose((float(p[0]), float(p[1]), float(p[2])), matrix_to_quat(t[:3, :3]))
+
+    def matrix(self) -> NDArray[np.float64]:
+        """4x4 homogeneous matrix."""
+        t = np.eye(4)
+        t[:3, :3] = quat_to_matrix(self.orientation)
+        t[:3, 3] = self.position
+        return t
+
+    def __mul__(self, other: Pose) -> Pose:
+        return Pose.from_matrix(self.matrix() @ other.matrix())
+
+    def inverse(self) -> Pose:
+        """The inverse transform."""
+        return Pose.from_matrix(np.linalg.inv(self.matrix()))
+
+    def transform_point(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Apply to one point (3,) or many points (n, 3)."""
+        r = quat_to_matrix(self.orientation)
+        return np.asarray(p) @ r.T + np.asarray(self.position)
+
+
+def look_at(eye: Vec3, target: Vec3, up: Vec3 = (0.0, 0.0, 1.0)) -> Pose:
+    """Pose of an REP-103 optical frame (z forward, x right, y down) at eye looking at target."""
+    e, t, u = np.asarray(eye, float), np.asarray(target, float), np.asarray(up, float)
+    z = t - e
+    z /= np.linalg.norm(z)
+    x = np.cross(z, u)
+    if np.linalg.norm(x) < 1e-9:
+        raise ValueError("look_at: view direction parallel to up")
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, y, z, e
+    return Pose.from_matrix(m)

@@ -1,0 +1,1 @@
+"""The topic contract of craft-ros and helpers to build and read its messages."""

@@ -1,0 +1,200 @@
+"""The topic contract: the single source of truth for names, types, QoS and frames.
+
+Units follow REP-103 (metres, radians, seconds); frames follow REP-105 and camera frames are
+REP-103 optical frames (z forward, x right, y down). Every type here is a standard ROS 2
+message, so a robot or camera driver can provide it without building anything of ours.
+
+This module imports neither rclpy nor message packages: types are named as strings
+("pkg/msg/Type") and QoS as plain values, so the recorder, tests and tools share them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+
+class Reliability(str, Enum):
+    """DDS reliability."""
+
+    RELIABLE = "reliable"
+    BEST_EFFORT = "best_effort"
+
+
+class Durability(str, Enum):
+    """DDS durability; TRANSIENT_LOCAL replays the last messages to late joiners."""
+
+    VOLATILE = "volatile"
+    TRANSIENT_LOCAL = "transient_local"
+
+
+@dataclass(frozen=True)
+class QoS:
+    """A QoS profile (history KEEP_LAST of depth)."""
+
+    reliability: Reliability
+    durability: Durability
+    depth: int
+
+
+# Sensor streams are reliable with deep queues: the recorder must be able to prove zero loss.
+SENSOR_QOS = QoS(Reliability.RELIABLE, Durability.VOLATILE, 200)
+# State that a late joiner needs (instruction, stage, scene, static camera pose).
+LATCHED_QOS = QoS(Reliability.RELIABLE, Durability.TRANSIENT_LOCAL, 1)
+COMMAND_QOS = QoS(Reliability.RELIABLE, Durability.VOLATILE, 10)
+EVENT_QOS = QoS(Reliability.RELIABLE, Durability.TRANSIENT_LOCAL, 50)
+
+
+class Provider(str, Enum):
+    """Who publishes a topic: what a real set-up must supply in the sim node's place."""
+
+    ROBOT = "robot driver"
+    CAMERA = "camera driver"
+    CRAFT = "craft nodes"
+    SIM = "sim only (ground truth)"
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One entry of the contract."""
+
+    name: str
+    type: str
+    qos: QoS
+    provider: Provider
+    description: str
+    frame_id: str = ""
+
+    @property
+    def is_ground_truth(self) -> bool:
+        """Simulator ground truth: recorded, never read by perception-side nodes."""
+        return self.name.startswith(GROUND_TRUTH_PREFIX)
+
+
+GROUND_TRUTH_PREFIX = "/sim/"
+
+# Frames (REP-105): the robot base is the fixed frame of everything craft publishes.
+BASE_FRAME = "panda_link0"
+EE_FRAME = "panda_hand_tcp"  # between the fingertips, z along the approach
+
+ARM_JOINTS: tuple[str, ...] = tuple(f"panda_joint{i}" for i in range(1, 8))
+FINGER_JOINTS: tuple[str, ...] = ("panda_finger_joint1", "panda_finger_joint2")
+JOINT_NAMES: tuple[str, ...] = ARM_JOINTS + FINGER_JOINTS
+GRIPPER_OPEN_WIDTH = 0.08  # m, fingertip distance fully open
+GRIPPER_CLOSED_WIDTH = 0.0
+
+CAMERAS: tuple[str, ...] = ("table", "wrist")
+
+
+def optical_frame(camera: str) -> str:
+    """REP-103 optical frame of a camera's colour (and registered depth) image."""
+    return f"{camera}_camera_color_optical_frame"
+
+
+def color_topic(camera: str) -> str:
+    """rgb8 image topic of a camera."""
+    return f"/camera/{camera}/color/image_raw"
+
+
+def depth_topic(camera: str) -> str:
+    """32FC1 depth (metres, NaN = no reading), registered to the colour image."""
+    return f"/camera/{camera}/depth/image_raw"
+
+
+def info_topic(camera: str) -> str:
+    """CameraInfo of the colour image (the depth image shares it)."""
+    return f"/camera/{camera}/color/camera_info"
+
+
+def pose_topic(camera: str) -> str:
+    """Pose of the camera's optical frame in the base frame (the extrinsics)."""
+    return f"/camera/{camera}/pose"
+
+
+CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", SENSOR_QOS, Provider.SIM,
+              "simulation time; on a real robot, absent (wall time)")
+JOINT_STATES = Topic("/joint_states", "sensor_msgs/msg/JointState", SENSOR_QOS, Provider.ROBOT,
+                     "panda_joint1..7 + panda_finger_joint1..2, position/velocity/effort, >= 100 Hz")
+EE_POSE = Topic("/ee_pose", "geometry_msgs/msg/PoseStamped", SENSOR_QOS, Provider.ROBOT,
+                f"end effector ({EE_FRAME}) in {BASE_FRAME}, with every joint state", BASE_FRAME)
+ARM_TRAJECTORY = Topic("/arm/joint_trajectory", "trajectory_msgs/msg/JointTrajectory",
+                       COMMAND_QOS, Provider.CRAFT,
+                       "arm command: panda_joint1..7 positions (+velocities) with time_from_start")
+GRIPPER_COMMAND = Topic("/gripper/command", "std_msgs/msg/Float64", COMMAND_QOS, Provider.CRAFT,
+                        "gripper command: target fingertip opening in metres (0 = grasp, 0.08 = open)")
+INSTRUCTION = Topic("/craft/instruction", "std_msgs/msg/String", LATCHED_QOS, Provider.CRAFT,
+                    "the language instruction of the current episode")
+STAGE = Topic("/craft/stage", "std_msgs/msg/String", LATCHED_QOS, Provider.CRAFT,
+              "stage tag, one of IDLE | SRP | PIP, published at each transition")
+EPISODE = Topic("/craft/episode", "std_msgs/msg/String", EVENT_QOS, Provider.CRAFT,
+                "episode boundaries: JSON {event: begin|end, ...summary}")
+SIM_SCENE = Topic("/sim/scene", "std_msgs/msg/String", LATCHED_QOS, Provider.SIM,
+                  "ground truth: JSON of the current scene (seed, split, objects, target)")
+SIM_OBJECTS = Topic("/sim/objects", "visualization_msgs/msg/MarkerArray", SENSOR_QOS,
+                    Provider.SIM, "ground truth: object poses (marker text = object name)",
+                    BASE_FRAME)
+
+
+def camera_topics(camera: str) -> tuple[Topic, ...]:
+    """The four topics of one RGB-D camera."""
+    frame = optical_frame(camera)
+    return (
+        Topic(color_topic(camera), "sensor_msgs/msg/Image", SENSOR_QOS, Provider.CAMERA,
+              f"{camera} camera colour, rgb8", frame),
+        Topic(depth_topic(camera), "sensor_msgs/msg/Image", SENSOR_QOS, Provider.CAMERA,
+              f"{camera} camera depth, 32FC1 metres, registered to colour", frame),
+        Topic(info_topic(camera), "sensor_msgs/msg/CameraInfo", SENSOR_QOS, Provider.CAMERA,
+              f"{camera} camera intrinsics (K, P) matching the images", frame),
+        Topic(pose_topic(camera), "geometry_msgs/msg/PoseStamped",
+              LATCHED_QOS if camera == "table" else SENSOR_QOS,
+              Provider.CAMERA if camera == "table" else Provider.ROBOT,
+              f"{camera} camera extrinsics: {frame} in {BASE_FRAME}"
+              + (" (static, latched)" if camera == "table" else ", with every wrist image"),
+              BASE_FRAME),
+    )
+
+
+TOPICS: tuple[Topic, ...] = (
+    CLOCK,
+    JOINT_STATES,
+    EE_POSE,
+    *camera_topics("table"),
+    *camera_topics("wrist"),
+    ARM_TRAJECTORY,
+    GRIPPER_COMMAND,
+    INSTRUCTION,
+    STAGE,
+    EPISODE,
+    SIM_SCENE,
+    SIM_OBJECTS,
+)
+
+TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
+
+
+@dataclass(frozen=True)
+class Service:
+    """A service of the contract."""
+
+    name: str
+    type: str
+    description: str
+
+
+SIM_RESET = Service("/sim/reset", "std_srvs/srv/Trigger",
+                    "reset to the scene of the sim node's `seed` and `split` parameters "
+                    "(set them with the standard parameter service first); "
+                    "the response message is the scene JSON")
+
+SERVICES: tuple[Service, ...] = (SIM_RESET,)
+
+
+def contract_markdown() -> str:
+    """The contract as a Markdown table (the README embeds this)."""
+    rows = ["| topic | type | QoS | provided by | meaning |", "|---|---|---|---|---|"]
+    for t in TOPICS:
+        q = f"{t.qos.reliability.value}, {t.qos.durability.value}, depth {t.qos.depth}"
+        rows.append(f"| `{t.name}` | `{t.type}` | {q} | {t.provider.value} | {t.description} |")
+    for s in SERVICES:
+        rows.append(f"| `{s.name}` (service) | `{s.type}` | - | sim only | {s.description} |")
+    return "\n".join(rows)

@@ -1,0 +1,118 @@
+"""Build and read contract messages (standard ROS 2 types) from plain values."""
+
+from __future__ import annotations
+
+import importlib
+import json
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped
+from numpy.typing import NDArray
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import Header, String
+
+from craft_ros.geometry import Pose
+
+
+class MessageError(ValueError):
+    """A message does not have the shape the contract promises."""
+
+
+def msg_class(type_name: str) -> Any:
+    """The Python class of "pkg/msg/Type" (or "pkg/srv/Type")."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def to_time(ns: int) -> Time:
+    """builtin_interfaces/Time of nanoseconds."""
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def from_time(t: Time) -> int:
+    """Nanoseconds of builtin_interfaces/Time."""
+    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
+
+
+def header(ns: int, frame_id: str) -> Header:
+    """std_msgs/Header at ns in frame_id."""
+    return Header(stamp=to_time(ns), frame_id=frame_id)
+
+
+def rgb_image(rgb: NDArray[np.uint8], ns: int, frame_id: str) -> Image:
+    """sensor_msgs/Image rgb8 of an (h, w, 3) uint8 array."""
+    h, w = rgb.shape[:2]
+    return Image(header=header(ns, frame_id), height=h, width=w, encoding="rgb8",
+                 is_bigendian=0, step=3 * w, data=np.ascontiguousarray(rgb, np.uint8).tobytes())
+
+
+def depth_image(depth: NDArray[np.float32], ns: int, frame_id: str) -> Image:
+    """sensor_msgs/Image 32FC1 (metres) of an (h, w) float array."""
+    h, w = depth.shape
+    return Image(header=header(ns, frame_id), height=h, width=w, encoding="32FC1",
+                 is_bigendian=0, step=4 * w,
+                 data=np.ascontiguousarray(depth, "<f4").tobytes())
+
+
+def image_array(msg: Any) -> NDArray[Any]:
+    """numpy view of an rgb8 or 32FC1 sensor_msgs/Image (deserialized by rclpy or rosbags)."""
+    h, w, enc = int(msg.height), int(msg.width), msg.encoding
+    buf = bytes(msg.data) if not isinstance(msg.data, np.ndarray) else msg.data.tobytes()
+    if enc == "rgb8":
+        return np.frombuffer(buf, np.uint8).reshape(h, w, 3)
+    if enc == "32FC1":
+        return np.frombuffer(buf, "<f4").reshape(h, w)
+    raise MessageError(f"unsupported image encoding {enc!r}")
+
+
+def camera_info(k: NDArray[np.float64], width: int, height: int, ns: int,
+                frame_id: str) -> CameraInfo:
+    """sensor_msgs/CameraInfo of a pinhole camera without distortion (P = [K | 0])."""
+    p = np.zeros((3, 4))
+    p[:, :3] = k
+    return CameraInfo(
+        header=header(ns, frame_id), height=height, width=width, distortion_model="plumb_bob",
+        d=[0.0] * 5, k=[float(v) for v in k.ravel()], r=[1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0],
+        p=[float(v) for v in p.ravel()],
+    )
+
+
+def pose_stamped(pose: Pose, ns: int, frame_id: str) -> PoseStamped:
+    """geometry_msgs/PoseStamped of a Pose."""
+    msg = PoseStamped(header=header(ns, frame_id))
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = pose.position
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = pose.orientation
+    return msg
+
+
+def pose_of(msg: Any) -> Pose:
+    """Pose of a geometry_msgs/Pose or PoseStamped."""
+    p = msg.pose if hasattr(msg, "pose") else msg
+    return Pose((p.position.x, p.position.y, p.position.z),
+                (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w))
+
+
+def joint_state(names: tuple[str, ...], q: list[float], dq: list[float], effort: list[float],
+                ns: int) -> JointState:
+    """sensor_msgs/JointState."""
+    return JointState(header=header(ns, ""), name=list(names), position=q, velocity=dq,
+                      effort=effort)
+
+
+def json_string(payload: dict[str, Any]) -> String:
+    """std_msgs/String carrying compact JSON."""
+    return String(data=json.dumps(payload, separators=(",", ":"), sort_keys=True))
+
+
+def parse_json_string(msg: Any) -> dict[str, Any]:
+    """The JSON object carried by a std_msgs/String."""
+    try:
+        value = json.loads(msg.data)
+    except json.JSONDecodeError as e:
+        raise MessageError(f"not JSON: {e}") from e
+    if not isinstance(value, dict):
+        raise MessageError("JSON payload is not an object")
+    return value

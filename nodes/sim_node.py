@@ -1,0 +1,281 @@
+"""sim node: steps PyBullet at a fixed rate and publishes what a real Panda and its cameras would.
+
+Publishes /clock (every physics step), joint states and the end-effector pose, both cameras
+(RGB, depth, CameraInfo, extrinsics) and the /sim/... ground truth; executes arm trajectories
+and gripper commands; /sim/reset rebuilds the scene of its `seed` and `split` parameters.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64, String
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
+from visualization_msgs.msg import Marker, MarkerArray
+
+import rclpy
+from craft_ros.catalog import Shape, get_object, resolve_objects
+from craft_ros.errors import ConfigError, CraftError
+from craft_ros.scene import sample_scene
+from craft_ros.trajectory import JointTrajectory, TrajectoryError
+from craft_ros.types import Split
+from msgs_py import contract as c
+from msgs_py import messages as m
+from nodes.common import declare_config, main_for, publisher, subscription
+from sim_bridge.world import CameraConfig, SimWorld
+
+
+@dataclass(frozen=True)
+class SimNodeConfig:
+    """Parameters of the sim node."""
+
+    seed: int = 0
+    split: Split = Split.TRAIN
+    objects: tuple[str, ...] = ()  # scene pool; empty = every seen object
+    targets: tuple[str, ...] = ()  # target candidates; empty = the pool
+    physics_hz: int = 240
+    joint_state_hz: int = 120
+    camera_hz: int = 30
+    cameras_enabled: bool = True
+    image_width: int = 128
+    image_height: int = 128
+    fov_deg: float = 60.0
+    shadows: bool = False
+    real_time_factor: float = 0.0  # 0 = as fast as possible
+
+    def __post_init__(self) -> None:
+        if self.seed < 0:
+            raise ConfigError(f"seed must be >= 0, got {self.seed}")
+        for name in ("physics_hz", "joint_state_hz", "camera_hz"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("joint_state_hz", "camera_hz"):
+            if self.physics_hz % getattr(self, name):
+                raise ConfigError(
+                    f"{name}={getattr(self, name)} must divide physics_hz={self.physics_hz}")
+        if self.real_time_factor < 0:
+            raise ConfigError(f"real_time_factor must be >= 0, got {self.real_time_factor}")
+        resolve_objects(self.objects)  # unknown names raise ConfigError
+        resolve_objects(self.targets)
+        CameraConfig(self.image_width, self.image_height, self.fov_deg)
+
+    @property
+    def camera(self) -> CameraConfig:
+        """Camera configuration of both cameras."""
+        return CameraConfig(self.image_width, self.image_height, self.fov_deg)
+
+
+_MARKER_TYPES = {Shape.BOX: Marker.CUBE, Shape.CYLINDER: Marker.CYLINDER,
+                 Shape.SPHERE: Marker.SPHERE, Shape.CAPSULE: Marker.CYLINDER,
+                 Shape.MESH: Marker.SPHERE}
+
+
+class SimNode(Node):
+    """The PyBullet simulation as a ROS 2 node."""
+
+    def __init__(self) -> None:
+        super().__init__("sim")
+        self.config = declare_config(self, SimNodeConfig)
+        cfg = self.config
+        self.world = SimWorld(cfg.camera, np.random.default_rng(cfg.seed), cfg.physics_hz,
+                              cfg.shadows)
+        self.step_ns = 1_000_000_000 // cfg.physics_hz
+        self.now_ns = 0
+        self._k = cfg.camera.intrinsics()
+        self._trajectory: JointTrajectory | None = None
+        self._trajectory_start_ns = 0
+        self._pending_scene: tuple[int, Split] = (cfg.seed, cfg.split)
+
+        self.pub_clock = publisher(self, c.CLOCK)
+        self.pub_joints = publisher(self, c.JOINT_STATES)
+        self.pub_ee = publisher(self, c.EE_POSE)
+        self.pub_scene = publisher(self, c.SIM_SCENE)
+        self.pub_objects = publisher(self, c.SIM_OBJECTS)
+        self.pub_camera = {}
+        for cam in c.CAMERAS:
+            color, depth, info, pose = c.camera_topics(cam)
+            self.pub_camera[cam] = tuple(publisher(self, t) for t in (color, depth, info, pose))
+        subscription(self, c.ARM_TRAJECTORY, self.on_trajectory)
+        subscription(self, c.GRIPPER_COMMAND, self.on_gripper)
+        self.create_service(Trigger, c.SIM_RESET.name, self.on_reset)
+        self.add_on_set_parameters_callback(self.on_parameters)
+        self.reset_world(cfg.seed, cfg.split)
+        self.get_logger().info(
+            f"sim ready: {cfg.physics_hz} Hz physics, cameras "
+            f"{'%dx%d @ %d Hz' % (cfg.image_width, cfg.image_height, cfg.camera_hz) if cfg.cameras_enabled else 'off'}, "
+            f"real_time_factor={cfg.real_time_factor or 'max'}")
+
+    # --- callbacks ----------------------------------------------------------------------
+    def on_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Accept new seed/split for the next reset; refuse everything else at run time."""
+        seed, split = self._pending_scene
+        for p in params:
+            if p.name == "seed" and isinstance(p.value, int) and p.value >= 0:
+                seed = p.value
+            elif p.name == "split" and p.value in {s.value for s in Split}:
+                split = Split(p.value)
+            elif p.name == "use_sim_time":
+                continue
+            else:
+                return SetParametersResult(successful=False,
+                                           reason=f"cannot set {p.name}={p.value!r} at run time")
+        self._pending_scene = (seed, split)
+        return SetParametersResult(successful=True)
+
+    def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        seed, split = self._pending_scene
+        try:
+            scene = self.reset_world(seed, split)
+        except CraftError as e:
+            response.success, response.message = False, str(e)
+            return response
+        response.success = True
+        response.message = json.dumps(scene)
+        return response
+
+    def on_trajectory(self, msg: JointTrajectoryMsg) -> None:
+        try:
+            self._trajectory = to_trajectory(msg)
+        except TrajectoryError as e:
+            self.get_logger().error(f"rejected trajectory: {e}")
+            return
+        start = m.from_time(msg.header.stamp)
+        self._trajectory_start_ns = start if start > self.now_ns else self.now_ns
+
+    def on_gripper(self, msg: Float64) -> None:
+        self.world.command_gripper(float(msg.data))
+
+    # --- simulation ---------------------------------------------------------------------
+    def reset_world(self, seed: int, split: Split) -> dict[str, object]:
+        """Build the scene of (seed, split) and publish it on /sim/scene."""
+        cfg = self.config
+        pool = resolve_objects(cfg.objects)
+        targets = resolve_objects(cfg.targets) if cfg.targets else pool
+        scene = sample_scene(seed, split, pool, targets)
+        self.world.reset(scene)
+        self._trajectory = None
+        payload = scene.to_dict()
+        payload["stamp_ns"] = self.now_ns
+        self.pub_scene.publish(String(data=json.dumps(payload, sort_keys=True)))
+        color, depth, info, pose = c.camera_topics("table")
+        self.pub_camera["table"][3].publish(
+            m.pose_stamped(self.world.camera_pose("table"), self.now_ns, c.BASE_FRAME))
+        self.get_logger().info(
+            f"scene seed={seed} split={split.value}: target {scene.target}, "
+            f"{len(scene.objects)} objects")
+        return payload
+
+    def step_once(self) -> None:
+        """One physics step and everything due at this step."""
+        cfg, world = self.config, self.world
+        if self._trajectory is not None:
+            t = (self.now_ns - self._trajectory_start_ns) / 1e9
+            if t >= 0:
+                q, dq = self._trajectory.sample(t)
+                world.hold_arm(list(q), list(dq))
+        world.step()
+        self.now_ns += self.step_ns
+        now = self.now_ns
+        self.pub_clock.publish(Clock(clock=m.to_time(now)))
+        step = world.steps
+        if step % (cfg.physics_hz // cfg.joint_state_hz) == 0:
+            j = world.joints()
+            self.pub_joints.publish(m.joint_state(c.JOINT_NAMES, j.position, j.velocity,
+                                                  j.effort, now))
+            self.pub_ee.publish(m.pose_stamped(world.ee_pose(), now, c.BASE_FRAME))
+        if step % (cfg.physics_hz // cfg.camera_hz) == 0:
+            if cfg.cameras_enabled:
+                for cam in c.CAMERAS:
+                    self.publish_camera(cam, now)
+            self.publish_objects(now)
+
+    def publish_camera(self, cam: str, now: int) -> None:
+        """Render one camera and publish its four topics with one stamp."""
+        frame = self.world.render(cam)
+        pub_color, pub_depth, pub_info, pub_pose = self.pub_camera[cam]
+        fid = c.optical_frame(cam)
+        pub_color.publish(m.rgb_image(frame.rgb, now, fid))
+        pub_depth.publish(m.depth_image(frame.depth, now, fid))
+        pub_info.publish(m.camera_info(self._k, self.config.image_width,
+                                       self.config.image_height, now, fid))
+        if cam != "table":
+            pub_pose.publish(m.pose_stamped(frame.pose, now, c.BASE_FRAME))
+
+    def publish_objects(self, now: int) -> None:
+        """Ground-truth object poses as markers (text = object name)."""
+        markers = MarkerArray()
+        for i, (name, pose) in enumerate(sorted(self.world.object_poses().items())):
+            obj = get_object(name)
+            mk = Marker(header=m.header(now, c.BASE_FRAME), ns="objects", id=i, text=name,
+                        type=_MARKER_TYPES[obj.shape], action=Marker.ADD)
+            mk.pose = m.pose_stamped(pose, now, c.BASE_FRAME).pose
+            sx, sy, sz = obj.size
+            if obj.shape is Shape.BOX:
+                mk.scale.x, mk.scale.y, mk.scale.z = sx, sy, sz
+            elif obj.shape in (Shape.CYLINDER, Shape.CAPSULE):
+                mk.scale.x = mk.scale.y = 2 * sx
+                mk.scale.z = sy
+            else:
+                mk.scale.x = mk.scale.y = mk.scale.z = 2 * sx if obj.shape is Shape.SPHERE else 0.05
+            mk.color.r, mk.color.g, mk.color.b, mk.color.a = obj.rgba
+            markers.markers.append(mk)
+        self.pub_objects.publish(markers)
+
+    def run(self) -> None:
+        """Step as fast as allowed, serving callbacks between steps."""
+        executor = SingleThreadedExecutor()
+        executor.add_node(self)
+        rtf = self.config.real_time_factor
+        wall0, sim0 = time.monotonic(), self.now_ns
+        while rclpy.ok():
+            try:
+                executor.spin_once(timeout_sec=0.0)
+                self.step_once()
+            except Exception:
+                if not self.context.ok():
+                    break  # SIGINT/SIGTERM shut the context down mid-step
+                raise
+            if rtf > 0:
+                ahead = (self.now_ns - sim0) / 1e9 / rtf - (time.monotonic() - wall0)
+                if ahead > 0:
+                    time.sleep(ahead)
+
+    def destroy_node(self) -> None:
+        self.world.close()
+        super().destroy_node()
+
+
+def to_trajectory(msg: JointTrajectoryMsg) -> JointTrajectory:
+    """craft_ros trajectory of the seven arm joints from a JointTrajectory message."""
+    names = list(msg.joint_names)
+    missing = [j for j in c.ARM_JOINTS if j not in names]
+    if missing:
+        raise TrajectoryError(f"trajectory lacks joints {missing}")
+    if not msg.points:
+        raise TrajectoryError("trajectory has no points")
+    idx = [names.index(j) for j in c.ARM_JOINTS]
+    times = np.array([m.from_time(p.time_from_start) / 1e9 for p in msg.points])
+    pos = np.array([[p.positions[i] for i in idx] for p in msg.points], float)
+    vel = None
+    if all(len(p.velocities) == len(names) for p in msg.points):
+        vel = np.array([[p.velocities[i] for i in idx] for p in msg.points], float)
+    return JointTrajectory(c.ARM_JOINTS, times, pos, vel)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console entry point."""
+    sys.exit(main_for(SimNode, "sim", args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""PyBullet backend: the only package that knows the simulator."""
