@@ -1,0 +1,33 @@
+"""`craft launch GRAPH`: run a named node graph until Ctrl-C."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from launch_py.graphs import GRAPHS, get_graph
+from launch_py.launcher import Launcher, run_until_signal
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Add the subcommand."""
+    p = sub.add_parser("launch", help="run a node graph until Ctrl-C",
+                       description="Run a named graph, each node its own process, on its own "
+                       "ROS domain with localhost-only discovery.")
+    p.add_argument("graph", choices=sorted(GRAPHS), help="graph to run")
+    p.add_argument("--params", type=Path, action="append", default=[], metavar="FILE",
+                   help="ROS 2 parameter YAML applied on top of the defaults (repeatable)")
+    p.add_argument("--domain-id", type=int, default=None, metavar="N",
+                   help="ROS_DOMAIN_ID (default: a free one)")
+    p.add_argument("--log-dir", type=Path, default=None, help="where node logs go")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the graph; the exit status says how it ended."""
+    desc = get_graph(args.graph)
+    for path in args.params:
+        desc = desc.with_parameter_file(path)
+    launcher = Launcher(desc, domain_id=args.domain_id, log_dir=args.log_dir, echo=sys.stderr)
+    return int(run_until_signal(launcher))

@@ -1,0 +1,35 @@
+"""The named graphs `craft launch` knows."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from launch_py.description import LaunchDescription, NodeSpec
+from launch_py.errors import LaunchError
+
+
+def default_params(name: str) -> Path:
+    """Path of a parameter file shipped in launch_py/params/."""
+    return Path(__file__).resolve().parent / "params" / name
+
+
+def sim_graph() -> LaunchDescription:
+    """The simulator alone: everything a real robot and its cameras would publish."""
+    return LaunchDescription("sim", (
+        NodeSpec("nodes.sim_node", "sim", parameter_files=(default_params("sim.yaml"),),
+                 use_sim_time=False),
+    ))
+
+
+GRAPHS: dict[str, Callable[[], LaunchDescription]] = {
+    "sim": sim_graph,
+}
+
+
+def get_graph(name: str) -> LaunchDescription:
+    """Graph by name; LaunchError listing the known ones otherwise."""
+    try:
+        return GRAPHS[name]()
+    except KeyError:
+        raise LaunchError(f"unknown graph {name!r} (known: {', '.join(sorted(GRAPHS))})") from None
