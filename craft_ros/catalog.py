@@ -7,12 +7,12 @@ along at least one axis.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 from craft_ros.errors import ConfigError
 
 
-class Shape(str, Enum):
+class Shape(StrEnum):
     """Geometry kind of a catalog object."""
 
     BOX = "box"  # size = full extents (x, y, z)
@@ -22,7 +22,7 @@ class Shape(str, Enum):
     MESH = "mesh"  # mesh = path relative to pybullet_data, size = (scale, scale, scale)
 
 
-class ObjectSet(str, Enum):
+class ObjectSet(StrEnum):
     """Seen objects appear in training data; novel ones only in novel-target experiments."""
 
     SEEN = "seen"
@@ -54,7 +54,8 @@ class CatalogObject:
     @property
     def model_key(self) -> str:
         """Everything that defines the geometry, for caches keyed by the model."""
-        return f"{self.shape.value}:{self.mesh}:{self.size[0]:.5f},{self.size[1]:.5f},{self.size[2]:.5f}"
+        size = ",".join(f"{v:.5f}" for v in self.size)
+        return f"{self.shape.value}:{self.mesh}:{size}"
 
 
 RED = (0.85, 0.10, 0.10, 1.0)

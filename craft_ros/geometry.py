@@ -88,7 +88,11 @@ class Pose:
 
     def inverse(self) -> Pose:
         """The inverse transform."""
-        return Pose.from_matrix(np.linalg.inv(self.matrix()))
+        r = quat_to_matrix(self.orientation)
+        t = np.eye(4)
+        t[:3, :3] = r.T
+        t[:3, 3] = -r.T @ np.asarray(self.position)
+        return Pose.from_matrix(t)
 
     def transform_point(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
         """Apply to one point (3,) or many points (n, 3)."""
@@ -98,7 +102,7 @@ class Pose:
 
 def look_at(eye: Vec3, target: Vec3, up: Vec3 = (0.0, 0.0, 1.0)) -> Pose:
     """Pose of an REP-103 optical frame (z forward, x right, y down) at eye looking at target."""
-    e, t, u = np.asarray(eye, float), np.asarray(target, float), np.asarray(up, float)
+    e, t, u = (np.asarray(v, np.float64) for v in (eye, target, up))
     z = t - e
     z /= np.linalg.norm(z)
     x = np.cross(z, u)
@@ -106,6 +110,6 @@ def look_at(eye: Vec3, target: Vec3, up: Vec3 = (0.0, 0.0, 1.0)) -> Pose:
         raise ValueError("look_at: view direction parallel to up")
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
-    m = np.eye(4)
+    m = np.eye(4, dtype=np.float64)
     m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, y, z, e
     return Pose.from_matrix(m)

@@ -96,12 +96,13 @@ class Scene:
     appearance: Appearance
     meta: dict[str, str] = field(default_factory=dict, compare=False)
 
-    def object(self, name: str) -> PlacedObject:
+    def placed(self, name: str) -> PlacedObject:
         """Placed object by name."""
         for o in self.objects:
             if o.name == name:
                 return o
-        raise SceneError(f"object {name!r} is not in scene seed={self.seed} split={self.split.value}")
+        raise SceneError(
+            f"object {name!r} is not in scene seed={self.seed} split={self.split.value}")
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready form (used on /sim/scene and in episode summaries)."""
@@ -133,7 +134,7 @@ def scene_rng(seed: int, split: Split) -> np.random.Generator:
 
 def footprint_radius(obj: CatalogObject) -> float:
     """Radius of a circle that covers the object's footprint on the table."""
-    sx, sy, sz = obj.size
+    sx, sy, _sz = obj.size
     if obj.shape.value == "box":
         return 0.5 * math.hypot(sx, sy)
     if obj.shape.value in ("cylinder", "sphere"):
@@ -187,14 +188,16 @@ def sample_scene(
         table = TABLE_PALETTE[int(rng.integers(len(TABLE_PALETTE)))]
         background = (0.85, 0.87, 0.9, 1.0)
     else:
-        table = (*(float(c) for c in rng.uniform(0.2, 0.9, 3)), 1.0)
-        background = (*(float(c) for c in rng.uniform(0.3, 1.0, 3)), 1.0)
+        r, g, b = (float(v) for v in rng.uniform(0.2, 0.9, 3))
+        table = (r, g, b, 1.0)
+        r, g, b = (float(v) for v in rng.uniform(0.3, 1.0, 3))
+        background = (r, g, b, 1.0)
     elev = float(rng.uniform(*dist.light_elevation))
     azim = float(rng.uniform(-math.pi, math.pi))
     light = (math.cos(elev) * math.cos(azim), math.cos(elev) * math.sin(azim), math.sin(elev))
     appearance = Appearance(
-        table_rgba=table,  # type: ignore[arg-type]
-        background_rgba=background,  # type: ignore[arg-type]
+        table_rgba=table,
+        background_rgba=background,
         light_direction=light,
         ambient=float(rng.uniform(*dist.ambient)),
         diffuse=float(rng.uniform(0.4, 0.7)),

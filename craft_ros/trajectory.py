@@ -29,7 +29,8 @@ class JointTrajectory:
             raise TrajectoryError("trajectory has no points")
         if self.positions.shape != (n, len(self.joint_names)):
             raise TrajectoryError(
-                f"positions have shape {self.positions.shape}, expected ({n}, {len(self.joint_names)})"
+                f"positions have shape {self.positions.shape}, "
+                f"expected ({n}, {len(self.joint_names)})"
             )
         if self.velocities is not None and self.velocities.shape != self.positions.shape:
             raise TrajectoryError("velocities and positions differ in shape")

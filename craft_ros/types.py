@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from enum import Enum
+from enum import StrEnum
 
 
-class Stage(str, Enum):
+class Stage(StrEnum):
     """Stage tag of a moment in an episode (published on /craft/stage)."""
 
     IDLE = "IDLE"  # between episodes, or resetting
@@ -13,14 +13,14 @@ class Stage(str, Enum):
     PIP = "PIP"  # physical interaction phase: close-range grasp and lift
 
 
-class EpisodeKind(str, Enum):
+class EpisodeKind(StrEnum):
     """What an episode contains."""
 
     FULL = "full"  # SRP, PIP, SRP
     SRP = "srp"  # SRP only, ends at the approach pose
 
 
-class Split(str, Enum):
+class Split(StrEnum):
     """Scene split; each draws from its own seed stream."""
 
     TRAIN = "train"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +14,7 @@ from launch_py.errors import LaunchError
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 
-class OnExit(str, Enum):
+class OnExit(StrEnum):
     """What the launcher does when a node exits on its own."""
 
     SHUTDOWN = "shutdown"  # stop the whole graph (exit status 1 unless the node exited 0)

@@ -8,6 +8,7 @@ node, then escalate to SIGTERM and SIGKILL for nodes that do not stop in time.
 from __future__ import annotations
 
 import collections
+import contextlib
 import signal
 import subprocess
 import sys
@@ -177,10 +178,8 @@ class Launcher:
         for sig, wait_s in ((signal.SIGINT, grace), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
             for p in live:
                 if p.returncode is None:
-                    try:
+                    with contextlib.suppress(ProcessLookupError):
                         p.popen.send_signal(sig)
-                    except ProcessLookupError:
-                        pass
             end = time.monotonic() + wait_s
             while time.monotonic() < end and any(p.returncode is None for p in live):
                 time.sleep(0.02)
@@ -207,10 +206,8 @@ class Launcher:
 
 def _close(stream: IO[str] | None) -> None:
     if stream is not None:
-        try:
+        with contextlib.suppress(OSError):
             stream.close()
-        except OSError:
-            pass
 
 
 def run_until_signal(launcher: Launcher) -> ExitReason:

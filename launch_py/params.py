@@ -31,7 +31,8 @@ def load_parameter_file(path: Path) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
     for key, body in data.items():
         if not isinstance(body, dict) or set(body) != {"ros__parameters"}:
-            raise LaunchError(f"parameter file {path}: entry {key!r} must hold only ros__parameters")
+            raise LaunchError(
+                f"parameter file {path}: entry {key!r} must hold only ros__parameters")
         params = body["ros__parameters"]
         if not isinstance(params, dict):
             raise LaunchError(f"parameter file {path}: {key}.ros__parameters must be a mapping")

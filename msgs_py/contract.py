@@ -11,17 +11,17 @@ This module imports neither rclpy nor message packages: types are named as strin
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 
-class Reliability(str, Enum):
+class Reliability(StrEnum):
     """DDS reliability."""
 
     RELIABLE = "reliable"
     BEST_EFFORT = "best_effort"
 
 
-class Durability(str, Enum):
+class Durability(StrEnum):
     """DDS durability; TRANSIENT_LOCAL replays the last messages to late joiners."""
 
     VOLATILE = "volatile"
@@ -45,7 +45,7 @@ COMMAND_QOS = QoS(Reliability.RELIABLE, Durability.VOLATILE, 10)
 EVENT_QOS = QoS(Reliability.RELIABLE, Durability.TRANSIENT_LOCAL, 50)
 
 
-class Provider(str, Enum):
+class Provider(StrEnum):
     """Who publishes a topic: what a real set-up must supply in the sim node's place."""
 
     ROBOT = "robot driver"
@@ -114,14 +114,16 @@ def pose_topic(camera: str) -> str:
 CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", SENSOR_QOS, Provider.SIM,
               "simulation time; on a real robot, absent (wall time)")
 JOINT_STATES = Topic("/joint_states", "sensor_msgs/msg/JointState", SENSOR_QOS, Provider.ROBOT,
-                     "panda_joint1..7 + panda_finger_joint1..2, position/velocity/effort, >= 100 Hz")
+                     "panda_joint1..7 + panda_finger_joint1..2, position/velocity/effort, "
+                     ">= 100 Hz")
 EE_POSE = Topic("/ee_pose", "geometry_msgs/msg/PoseStamped", SENSOR_QOS, Provider.ROBOT,
                 f"end effector ({EE_FRAME}) in {BASE_FRAME}, with every joint state", BASE_FRAME)
 ARM_TRAJECTORY = Topic("/arm/joint_trajectory", "trajectory_msgs/msg/JointTrajectory",
                        COMMAND_QOS, Provider.CRAFT,
                        "arm command: panda_joint1..7 positions (+velocities) with time_from_start")
 GRIPPER_COMMAND = Topic("/gripper/command", "std_msgs/msg/Float64", COMMAND_QOS, Provider.CRAFT,
-                        "gripper command: target fingertip opening in metres (0 = grasp, 0.08 = open)")
+                        "gripper command: target fingertip opening in metres "
+                        "(0 = grasp, 0.08 = open)")
 INSTRUCTION = Topic("/craft/instruction", "std_msgs/msg/String", LATCHED_QOS, Provider.CRAFT,
                     "the language instruction of the current episode")
 STAGE = Topic("/craft/stage", "std_msgs/msg/String", LATCHED_QOS, Provider.CRAFT,

@@ -16,7 +16,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from craft_ros.errors import ConfigError
-from msgs_py.contract import QoS, Durability, Reliability, Topic
+from msgs_py.contract import Durability, QoS, Reliability, Topic
 from msgs_py.messages import msg_class
 
 C = TypeVar("C")
@@ -65,14 +65,20 @@ def declare_config(node: Node, cls: type[C]) -> C:
     values: dict[str, Any] = {}
     for f in dataclasses.fields(cls):  # type: ignore[arg-type]
         hint = hints[f.name]
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        else:
+            raise TypeError(f"{cls.__name__}.{f.name} needs a default to be a parameter")
         if isinstance(hint, type) and issubclass(hint, enum.Enum):
             value = node.declare_parameter(f.name, default.value).value
             try:
                 values[f.name] = hint(value)
             except ValueError:
                 allowed = ", ".join(str(m.value) for m in hint)
-                raise ConfigError(f"parameter {f.name}={value!r} is not one of: {allowed}") from None
+                raise ConfigError(
+                    f"parameter {f.name}={value!r} is not one of: {allowed}") from None
         elif typing.get_origin(hint) is tuple:
             item = typing.get_args(hint)[0]
             # An empty list cannot carry its type, so declare by type and default afterwards.

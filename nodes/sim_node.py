@@ -13,6 +13,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -23,7 +24,6 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 from visualization_msgs.msg import Marker, MarkerArray
 
-import rclpy
 from craft_ros.catalog import Shape, get_object, resolve_objects
 from craft_ros.errors import ConfigError, CraftError
 from craft_ros.scene import sample_scene
@@ -110,9 +110,10 @@ class SimNode(Node):
         self.create_service(Trigger, c.SIM_RESET.name, self.on_reset)
         self.add_on_set_parameters_callback(self.on_parameters)
         self.reset_world(cfg.seed, cfg.split)
+        cams = (f"{cfg.image_width}x{cfg.image_height} @ {cfg.camera_hz} Hz"
+                if cfg.cameras_enabled else "off")
         self.get_logger().info(
-            f"sim ready: {cfg.physics_hz} Hz physics, cameras "
-            f"{'%dx%d @ %d Hz' % (cfg.image_width, cfg.image_height, cfg.camera_hz) if cfg.cameras_enabled else 'off'}, "
+            f"sim ready: {cfg.physics_hz} Hz physics, cameras {cams}, "
             f"real_time_factor={cfg.real_time_factor or 'max'}")
 
     # --- callbacks ----------------------------------------------------------------------
@@ -167,7 +168,7 @@ class SimNode(Node):
         payload = scene.to_dict()
         payload["stamp_ns"] = self.now_ns
         self.pub_scene.publish(String(data=json.dumps(payload, sort_keys=True)))
-        color, depth, info, pose = c.camera_topics("table")
+        _color, _depth, _info, _pose = c.camera_topics("table")
         self.pub_camera["table"][3].publish(
             m.pose_stamped(self.world.camera_pose("table"), self.now_ns, c.BASE_FRAME))
         self.get_logger().info(

@@ -6,6 +6,7 @@ touches global random state or the default PyBullet connection.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from dataclasses import dataclass
@@ -53,7 +54,8 @@ class CameraConfig:
 
     def __post_init__(self) -> None:
         if not (8 <= self.width <= 1920 and 8 <= self.height <= 1080):
-            raise ConfigError(f"image size {self.width}x{self.height} out of range [8..1920]x[8..1080]")
+            raise ConfigError(
+                f"image size {self.width}x{self.height} out of range [8..1920]x[8..1080]")
         if not 10.0 <= self.fov_deg <= 150.0:
             raise ConfigError(f"fov_deg {self.fov_deg} out of range [10, 150]")
         if not 0 < self.near < self.far:
@@ -133,9 +135,11 @@ class SimWorld:
         # The tray: a floor plate and four walls in one static body.
         c, (tx, ty) = self.client, TRAY_CENTRE
         w, h, half = TRAY_WALL[0], TRAY_WALL[1], TRAY_INNER / 2
-        parts = [((half + w, half + w, 0.003), (0, 0, 0.003))]
-        for dx, dy, ex, ey in ((half + w / 2, 0, w / 2, half + w), (-half - w / 2, 0, w / 2, half + w),
-                               (0, half + w / 2, half, w / 2), (0, -half - w / 2, half, w / 2)):
+        parts: list[tuple[tuple[float, float, float], tuple[float, float, float]]] = [
+            ((half + w, half + w, 0.003), (0.0, 0.0, 0.003))]
+        walls = ((half + w / 2, 0, w / 2, half + w), (-half - w / 2, 0, w / 2, half + w),
+                 (0, half + w / 2, half, w / 2), (0, -half - w / 2, half, w / 2))
+        for dx, dy, ex, ey in walls:
             parts.append(((ex, ey, h / 2), (dx, dy, h / 2)))
         col = c.createCollisionShapeArray([pb.GEOM_BOX] * 5, halfExtents=[p[0] for p in parts],
                                           collisionFramePositions=[p[1] for p in parts])
@@ -278,7 +282,7 @@ class SimWorld:
     def link_pose(self, link: str) -> Pose:
         """World (= base frame; the robot stands at the origin) pose of a robot link frame."""
         s = self.client.getLinkState(self.robot, self.link_index[link], computeForwardKinematics=1)
-        return Pose(tuple(s[4]), tuple(s[5]))  # type: ignore[arg-type]
+        return Pose(tuple(s[4]), tuple(s[5]))
 
     def ee_pose(self) -> Pose:
         """The tool centre point between the fingertips."""
@@ -289,7 +293,7 @@ class SimWorld:
         out = {}
         for name, body in self._objects.items():
             p, o = self.client.getBasePositionAndOrientation(body)
-            out[name] = Pose(tuple(p), tuple(o))  # type: ignore[arg-type]
+            out[name] = Pose(tuple(p), tuple(o))
         return out
 
     def object_body(self, name: str) -> int:
@@ -325,7 +329,5 @@ class SimWorld:
 
     def close(self) -> None:
         """Disconnect the client."""
-        try:
+        with contextlib.suppress(pb.error):
             self.client.disconnect()
-        except pb.error:
-            pass

@@ -14,15 +14,15 @@ import pytest
 # Discovery must stay on this machine; set before any rclpy context exists.
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-import rclpy  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
 
-from launch_py.description import LaunchDescription  # noqa: E402
-from launch_py.launcher import Launcher  # noqa: E402
-from msgs_py.contract import Topic  # noqa: E402
-from msgs_py.messages import msg_class  # noqa: E402
-from nodes.common import qos_profile  # noqa: E402
+from launch_py.description import LaunchDescription
+from launch_py.launcher import Launcher
+from msgs_py.contract import Topic
+from msgs_py.messages import msg_class
+from nodes.common import qos_profile
 
 
 class Probe:

@@ -10,7 +10,7 @@ from launch_py.graphs import GRAPHS, get_graph
 from launch_py.launcher import Launcher, run_until_signal
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:
     """Add the subcommand."""
     p = sub.add_parser("launch", help="run a node graph until Ctrl-C",
                        description="Run a named graph, each node its own process, on its own "

@@ -57,7 +57,8 @@ def test_every_contract_topic_with_types_and_sim_time_rates(launch, probe_factor
             assert rate(got[topic]) == pytest.approx(30, rel=0.02), topic
     # Sim time is monotonic and never falls back to wall clock (2026 would be ~1.8e9 s).
     ts = stamps(js)
-    assert np.all(np.diff(ts) > 0) and ts[-1] < 1e6
+    assert np.all(np.diff(ts) > 0)
+    assert ts[-1] < 1e6
 
 
 def test_camera_info_depth_and_extrinsics_agree_with_ground_truth(launch, probe_factory):
@@ -78,7 +79,8 @@ def test_camera_info_depth_and_extrinsics_agree_with_ground_truth(launch, probe_
     np.testing.assert_allclose(p[:, :3], k)
     depth = image_array(depth_msg)
     rgb = image_array(image)
-    assert rgb.shape == (128, 128, 3) and depth.dtype == np.float32
+    assert rgb.shape == (128, 128, 3)
+    assert depth.dtype == np.float32
     camera = pose_of(got[c.pose_topic("table")][-1])
     world_to_cam = camera.inverse()
     markers = got[c.SIM_OBJECTS.name][-1].markers
@@ -90,8 +92,8 @@ def test_camera_info_depth_and_extrinsics_agree_with_ground_truth(launch, probe_
         u, v = (k @ pc)[:2] / pc[2]
         if not (2 <= u < 126 and 2 <= v < 126):
             continue  # out of view
-        measured = float(np.nanmedian(depth[int(round(v)) - 1:int(round(v)) + 2,
-                                            int(round(u)) - 1:int(round(u)) + 2]))
+        measured = float(np.nanmedian(depth[round(v) - 1:round(v) + 2,
+                                            round(u) - 1:round(u) + 2]))
         # The visible surface lies in front of the centre, by at most the object's size.
         assert 0.0 <= pc[2] - measured < 0.06, (mk.text, pc[2], measured)
         hits += 1
@@ -106,7 +108,8 @@ def set_params(probe, **values):
         else:
             pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
         params.append(Parameter(name=name, value=pv))
-    result = probe.call(SetParameters, "/sim/set_parameters", SetParameters.Request(parameters=params))
+    request = SetParameters.Request(parameters=params)
+    result = probe.call(SetParameters, "/sim/set_parameters", request)
     assert all(r.successful for r in result.results), [r.reason for r in result.results]
 
 
