@@ -22,8 +22,17 @@ def sim_graph() -> LaunchDescription:
     ))
 
 
+def record_graph(out_dir: str = "bags") -> LaunchDescription:
+    """The simulator and the recorder: bags of whatever episodes a task side announces."""
+    return LaunchDescription("record", (
+        *sim_graph().nodes,
+        NodeSpec("nodes.recorder_node", "recorder", parameters={"out_dir": out_dir}),
+    ))
+
+
 GRAPHS: dict[str, Callable[[], LaunchDescription]] = {
     "sim": sim_graph,
+    "record": record_graph,
 }
 
 

@@ -64,6 +64,7 @@ class Topic:
     provider: Provider
     description: str
     frame_id: str = ""
+    record: bool = True  # part of an episode bag by default
 
     @property
     def is_ground_truth(self) -> bool:
@@ -137,6 +138,14 @@ SIM_OBJECTS = Topic("/sim/objects", "visualization_msgs/msg/MarkerArray", SENSOR
                     BASE_FRAME)
 
 
+RECORDER_STATUS = Topic("/craft/recorder/status", "std_msgs/msg/String", LATCHED_QOS,
+                        Provider.CRAFT, "recorder state: JSON {state: idle|recording|error, "
+                        "episode_id, bag, reason}", record=False)
+RECORDER_PROGRESS = Topic("/craft/recorder/progress", "rosgraph_msgs/msg/Clock", COMMAND_QOS,
+                          Provider.CRAFT, "sim time up to which the recorder has written; the "
+                          "sim never runs more than recorder_lead_s ahead of it", record=False)
+
+
 def camera_topics(camera: str) -> tuple[Topic, ...]:
     """The four topics of one RGB-D camera."""
     frame = optical_frame(camera)
@@ -167,11 +176,14 @@ TOPICS: tuple[Topic, ...] = (
     INSTRUCTION,
     STAGE,
     EPISODE,
+    RECORDER_STATUS,
+    RECORDER_PROGRESS,
     SIM_SCENE,
     SIM_OBJECTS,
 )
 
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
+RECORDED_TOPICS: tuple[Topic, ...] = tuple(t for t in TOPICS if t.record)
 
 
 @dataclass(frozen=True)

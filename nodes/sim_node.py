@@ -52,6 +52,8 @@ class SimNodeConfig:
     fov_deg: float = 60.0
     shadows: bool = False
     real_time_factor: float = 0.0  # 0 = as fast as possible
+    recorder_lead_s: float = 0.25  # never run further ahead of a live recorder; 0 = don't wait
+    recorder_timeout_s: float = 2.0  # wall seconds of recorder silence before running free
 
     def __post_init__(self) -> None:
         if self.seed < 0:
@@ -63,6 +65,8 @@ class SimNodeConfig:
             if self.physics_hz % getattr(self, name):
                 raise ConfigError(
                     f"{name}={getattr(self, name)} must divide physics_hz={self.physics_hz}")
+        if self.recorder_lead_s < 0 or self.recorder_timeout_s <= 0:
+            raise ConfigError("need recorder_lead_s >= 0 and recorder_timeout_s > 0")
         if self.real_time_factor < 0:
             raise ConfigError(f"real_time_factor must be >= 0, got {self.real_time_factor}")
         resolve_objects(self.objects)  # unknown names raise ConfigError
@@ -107,6 +111,10 @@ class SimNode(Node):
             self.pub_camera[cam] = tuple(publisher(self, t) for t in (color, depth, info, pose))
         subscription(self, c.ARM_TRAJECTORY, self.on_trajectory)
         subscription(self, c.GRIPPER_COMMAND, self.on_gripper)
+        self._recorder_ns = -1  # sim time the recorder has reached; -1 = no recorder seen
+        self._recorder_wall = 0.0
+        if cfg.recorder_lead_s > 0:
+            subscription(self, c.RECORDER_PROGRESS, self.on_recorder_progress)
         self.create_service(Trigger, c.SIM_RESET.name, self.on_reset)
         self.add_on_set_parameters_callback(self.on_parameters)
         self.reset_world(cfg.seed, cfg.split)
@@ -152,6 +160,22 @@ class SimNode(Node):
             return
         start = m.from_time(msg.header.stamp)
         self._trajectory_start_ns = start if start > self.now_ns else self.now_ns
+
+    def on_recorder_progress(self, msg: Clock) -> None:
+        self._recorder_ns = max(self._recorder_ns, m.from_time(msg.clock))
+        self._recorder_wall = time.monotonic()
+
+    def wait_for_recorder(self, executor: SingleThreadedExecutor) -> None:
+        """Back-pressure: hold physics while a live recorder is more than the lead behind."""
+        lead_ns = int(self.config.recorder_lead_s * 1e9)
+        while (self._recorder_ns >= 0 and self.now_ns - self._recorder_ns > lead_ns
+               and self.context.ok()):
+            if time.monotonic() - self._recorder_wall > self.config.recorder_timeout_s:
+                self.get_logger().warning(
+                    f"recorder silent for {self.config.recorder_timeout_s:.1f} s; running free")
+                self._recorder_ns = -1
+                return
+            executor.spin_once(timeout_sec=0.002)
 
     def on_gripper(self, msg: Float64) -> None:
         self.world.command_gripper(float(msg.data))
@@ -241,6 +265,7 @@ class SimNode(Node):
         while rclpy.ok():
             try:
                 executor.spin_once(timeout_sec=0.0)
+                self.wait_for_recorder(executor)
                 self.step_once()
             except Exception:
                 if not self.context.ok():

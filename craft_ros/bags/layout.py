@@ -1,0 +1,90 @@
+"""Where things live inside an output directory of episode bags."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+from pathlib import Path
+from typing import Any
+
+from craft_ros.bags.errors import BagError
+from craft_ros.episode import BagStatus, EpisodeError, EpisodeSummary
+
+SIDECAR = "craft_episode.json"  # inside each bag directory: status + summary
+INDEX = "episodes.jsonl"  # in the output directory: one line per finished episode
+CUSTOM_DATA_KEY = "craft.episode"  # rosbag2 custom_data key holding the summary JSON
+
+
+def write_json_atomic(path: Path, payload: dict[str, Any]) -> None:
+    """Write JSON via a temporary file and rename, so readers never see half a file."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as f:
+        json.dump(payload, f, indent=2, sort_keys=True)
+        f.write("\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def write_sidecar(bag: Path, summary: EpisodeSummary) -> None:
+    """The bag's sidecar: its status and summary."""
+    write_json_atomic(bag / SIDECAR, summary.to_dict())
+
+
+def read_sidecar(bag: Path) -> EpisodeSummary:
+    """The sidecar summary of a bag; BagError naming the bag otherwise."""
+    path = bag / SIDECAR
+    try:
+        return EpisodeSummary.from_json(path.read_text())
+    except FileNotFoundError:
+        raise BagError(f"{bag}: no {SIDECAR} (not a craft episode bag)") from None
+    except EpisodeError as e:
+        raise BagError(f"{path}: {e}") from None
+
+
+def append_index(out_dir: Path, bag: Path, summary: EpisodeSummary) -> None:
+    """Append one finished episode to the output directory's index."""
+    line = json.dumps({"bag": bag.name, **summary.to_dict()}, sort_keys=True,
+                      separators=(",", ":"))
+    with open(out_dir / INDEX, "a") as f:
+        f.write(line + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def list_bags(root: Path) -> list[Path]:
+    """Episode bag directories under root (root itself if it is one), sorted by name."""
+    if (root / SIDECAR).exists() or (root / "metadata.yaml").exists():
+        return [root]
+    if not root.is_dir():
+        raise BagError(f"{root}: no such bag or directory")
+    return sorted(p for p in root.iterdir() if p.is_dir() and (p / SIDECAR).exists())
+
+
+def _writer_alive(summary: EpisodeSummary) -> bool:
+    """Whether the process that writes this bag is still running on this host."""
+    pid, host = summary.info.get("recorder_pid"), summary.info.get("host")
+    if not isinstance(pid, int) or host != socket.gethostname():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return pid != os.getpid()
+
+
+def mark_interrupted(bag: Path, reason: str) -> EpisodeSummary | None:
+    """Mark a bag whose writer died as INCOMPLETE (data are kept); None if it was not recording."""
+    try:
+        summary = read_sidecar(bag)
+    except BagError:
+        return None
+    if summary.status is not BagStatus.RECORDING or _writer_alive(summary):
+        return None
+    marked = summary.with_outcome(summary.success, summary.score, summary.segments,
+                                  summary.end_ns, BagStatus.INCOMPLETE, interrupted=reason)
+    write_sidecar(bag, marked)
+    return marked

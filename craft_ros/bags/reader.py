@@ -1,0 +1,235 @@
+"""Read episode bags back with rosbags (an independent reader): info and verification."""
+
+from __future__ import annotations
+
+import struct
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.rosbag2 import ReaderError
+
+from craft_ros.bags.errors import BagError
+from craft_ros.bags.layout import CUSTOM_DATA_KEY, read_sidecar
+from craft_ros.episode import (
+    BagStatus,
+    EpisodeError,
+    EpisodeSummary,
+    Segment,
+    expected_stages,
+)
+from msgs_py import contract as c
+
+# Topics whose messages start with a std_msgs/Header or a Time (stamp at CDR offset 4).
+STAMPED_TYPES = {
+    "sensor_msgs/msg/Image", "sensor_msgs/msg/CameraInfo", "sensor_msgs/msg/JointState",
+    "geometry_msgs/msg/PoseStamped", "rosgraph_msgs/msg/Clock",
+}
+REQUIRED_TOPICS: tuple[str, ...] = (
+    c.CLOCK.name, c.JOINT_STATES.name, c.EE_POSE.name,
+    *(t.name for cam in c.CAMERAS for t in c.camera_topics(cam)),
+    c.INSTRUCTION.name, c.STAGE.name, c.EPISODE.name,
+)
+
+
+def cdr_stamp_ns(data: bytes | memoryview) -> int:
+    """Header stamp (or Clock time) of a little- or big-endian CDR message, in ns."""
+    big = bytes(data[1:2]) == b"\x00"
+    sec, nsec = struct.unpack_from(">iI" if big else "<iI", data, 4)
+    return int(sec) * 1_000_000_000 + int(nsec)
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    """One topic of a bag."""
+
+    name: str
+    type: str
+    count: int
+    first_ns: int
+    last_ns: int
+
+    @property
+    def rate_hz(self) -> float:
+        """Mean rate in sim time (0 for fewer than two messages)."""
+        span = (self.last_ns - self.first_ns) / 1e9
+        return (self.count - 1) / span if self.count > 1 and span > 0 else 0.0
+
+
+@dataclass(frozen=True)
+class BagInfo:
+    """What `craft bag info` shows."""
+
+    path: Path
+    topics: tuple[TopicInfo, ...]
+    start_ns: int
+    end_ns: int
+    size_bytes: int
+    summary: EpisodeSummary | None
+    storage: str = "mcap"
+
+    @property
+    def duration_s(self) -> float:
+        """Sim-time span of the bag."""
+        return max(0, self.end_ns - self.start_ns) / 1e9
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "path": str(self.path),
+            "storage": self.storage,
+            "size_bytes": self.size_bytes,
+            "start_ns": self.start_ns,
+            "end_ns": self.end_ns,
+            "duration_s": self.duration_s,
+            "message_count": sum(t.count for t in self.topics),
+            "topics": [{"name": t.name, "type": t.type, "count": t.count,
+                        "rate_hz": round(t.rate_hz, 3)} for t in self.topics],
+            "stages": [s.to_list() for s in self.summary.segments] if self.summary else [],
+            "episode": self.summary.to_dict() if self.summary else None,
+        }
+
+
+def _open_error(bag: Path, e: Exception) -> BagError:
+    text = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+    if not (bag / "metadata.yaml").exists():
+        return BagError(f"{bag}: no metadata.yaml (recording never finished)")
+    return BagError(f"{bag}: unreadable: {text}")
+
+
+def bag_info(bag: Path) -> BagInfo:
+    """Topics, counts, rates, span and episode summary of a bag."""
+    bag = Path(bag)
+    if not bag.is_dir():
+        raise BagError(f"{bag}: no such bag directory")
+    try:
+        with AnyReader([bag]) as reader:
+            topics = []
+            for conn in sorted(reader.connections, key=lambda x: x.topic):
+                n = conn.msgcount
+                topics.append(TopicInfo(conn.topic, conn.msgtype, n, 0, 0))
+            firsts: dict[str, int] = {}
+            lasts: dict[str, int] = {}
+            for conn, t, _ in reader.messages():
+                firsts.setdefault(conn.topic, t)
+                lasts[conn.topic] = t
+            start, end = reader.start_time, reader.end_time
+    except (AnyReaderError, ReaderError, OSError, KeyError, ValueError, struct.error) as e:
+        raise _open_error(bag, e) from None
+    topics = [TopicInfo(t.name, t.type, t.count, firsts.get(t.name, 0), lasts.get(t.name, 0))
+              for t in topics]
+    summary = None
+    custom = _custom_data(bag)
+    if custom is not None:
+        try:
+            summary = EpisodeSummary.from_json(custom)
+        except EpisodeError as e:
+            raise BagError(f"{bag}: custom_data {CUSTOM_DATA_KEY}: {e}") from None
+    size = sum(p.stat().st_size for p in bag.iterdir() if p.is_file())
+    return BagInfo(bag, tuple(topics), start, end, size, summary)
+
+
+def _custom_data(bag: Path) -> str | None:
+    """The episode summary stored in metadata.yaml's custom_data."""
+    try:
+        meta = yaml.safe_load((bag / "metadata.yaml").read_text())
+        custom = meta["rosbag2_bagfile_information"].get("custom_data") or {}
+    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+        return None
+    value = custom.get(CUSTOM_DATA_KEY) if isinstance(custom, dict) else None
+    return None if value is None else str(value)
+
+
+@dataclass(frozen=True)
+class VerifyReport:
+    """Outcome of `craft bag verify` for one bag."""
+
+    path: Path
+    problems: tuple[str, ...] = ()
+    info: BagInfo | None = field(default=None, compare=False)
+
+    @property
+    def ok(self) -> bool:
+        """No problem found."""
+        return not self.problems
+
+
+def verify_bag(bag: Path, required: tuple[str, ...] = REQUIRED_TOPICS) -> VerifyReport:
+    """Check a bag end to end; every problem is one line naming what is wrong."""
+    bag = Path(bag)
+    problems: list[str] = []
+    try:
+        sidecar = read_sidecar(bag)
+    except BagError as e:
+        sidecar = None
+        problems.append(str(e).split(": ", 1)[-1])
+    if sidecar is not None and sidecar.status is not BagStatus.COMPLETE:
+        reason = sidecar.info.get("interrupted", "writer did not finish")
+        problems.append(f"incomplete: {reason}")
+    try:
+        info = bag_info(bag)
+    except BagError as e:
+        problems.append(str(e).split(": ", 1)[-1])
+        return VerifyReport(bag, tuple(problems))
+    problems += _check_messages(bag)
+    counts = {t.name: t.count for t in info.topics}
+    missing = [t for t in required if counts.get(t, 0) == 0]
+    if missing:
+        problems.append(f"required topics missing: {', '.join(missing)}")
+    summary = info.summary
+    if summary is None:
+        problems.append(f"metadata.yaml has no {CUSTOM_DATA_KEY} episode summary")
+    else:
+        if sidecar is not None and sidecar.status is BagStatus.COMPLETE and sidecar != summary:
+            problems.append("sidecar and metadata.yaml summaries differ")
+        problems += _check_stages(summary)
+    return VerifyReport(bag, tuple(problems), info)
+
+
+def _check_messages(bag: Path) -> list[str]:
+    problems: list[str] = []
+    last_log: dict[str, int] = {}
+    last_stamp: dict[str, int] = {}
+    bad_log: dict[str, int] = defaultdict(int)
+    bad_stamp: dict[str, int] = defaultdict(int)
+    try:
+        with AnyReader([bag]) as reader:
+            for conn, t, raw in reader.messages():
+                if t < last_log.get(conn.topic, -1):
+                    bad_log[conn.topic] += 1
+                last_log[conn.topic] = t
+                if conn.msgtype in STAMPED_TYPES:
+                    s = cdr_stamp_ns(raw)
+                    if s < last_stamp.get(conn.topic, -1):
+                        bad_stamp[conn.topic] += 1
+                    last_stamp[conn.topic] = s
+    except (AnyReaderError, ReaderError, OSError, KeyError, ValueError, struct.error) as e:
+        problems.append(f"not readable to the end: {str(e).strip() or type(e).__name__}")
+    for topic, n in sorted(bad_log.items()):
+        problems.append(f"{topic}: {n} log timestamps go backwards")
+    for topic, n in sorted(bad_stamp.items()):
+        problems.append(f"{topic}: {n} header stamps go backwards")
+    return problems
+
+
+def _check_stages(summary: EpisodeSummary) -> list[str]:
+    seq = tuple(s.stage for s in summary.segments)
+    want = expected_stages(summary.kind)
+    problems = []
+    if seq != want:
+        problems.append(
+            f"stages {'/'.join(s.value for s in seq) or 'none'} do not match a "
+            f"{summary.kind.value} episode ({'/'.join(s.value for s in want)})")
+    problems += [f"segment {s.to_list()} is empty" for s in summary.segments
+                 if s.end_ns <= s.start_ns]
+    if not _contiguous(summary.segments):
+        problems.append("stage segments overlap or leave gaps")
+    return problems
+
+
+def _contiguous(segments: tuple[Segment, ...]) -> bool:
+    return all(a.end_ns == b.start_ns for a, b in zip(segments, segments[1:], strict=False))

@@ -1,0 +1,245 @@
+"""recorder node: one rosbag2/MCAP bag per episode, serialized CDR straight to disk.
+
+Episodes open and close on /craft/episode events. Every message is stamped with the sim time
+at which it arrived (never wall clock). The latest message of each latched topic (instruction,
+stage, static camera pose) is written at the start of each bag, so every bag stands alone.
+The recorder publishes its progress in sim time; the sim node waits for it (back-pressure),
+which with reliable, deep queues is what makes recording lossless.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import sys
+from dataclasses import dataclass
+from enum import Enum
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
+
+from craft_ros.bags.errors import BagError
+from craft_ros.bags.layout import list_bags, mark_interrupted
+from craft_ros.bags.writer import EpisodeBagWriter
+from craft_ros.episode import (
+    EpisodeError,
+    EpisodeEvent,
+    EpisodeSummary,
+    parse_event,
+    segments_from_transitions,
+)
+from craft_ros.errors import ConfigError
+from craft_ros.types import Stage
+from msgs_py import contract as c
+from msgs_py.messages import msg_class, to_time
+from nodes.common import declare_config, main_for, publisher, qos_profile
+
+
+class Compression(str, Enum):
+    """Bag compression."""
+
+    NONE = "none"
+    ZSTD = "zstd"
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    """Parameters of the recorder node."""
+
+    out_dir: str = "bags"
+    topics: tuple[str, ...] = ()  # empty = every recorded contract topic
+    compression: Compression = Compression.NONE
+    progress_period_s: float = 0.02
+
+    def __post_init__(self) -> None:
+        unknown = [t for t in self.topics if t not in c.TOPICS_BY_NAME]
+        if unknown:
+            raise ConfigError(f"topics not in the contract: {', '.join(unknown)}")
+        if self.progress_period_s <= 0:
+            raise ConfigError(f"progress_period_s must be > 0, got {self.progress_period_s}")
+
+    @property
+    def recorded(self) -> tuple[c.Topic, ...]:
+        """Topics to record; /craft/episode and /craft/stage are always among them."""
+        names = self.topics or tuple(t.name for t in c.RECORDED_TOPICS)
+        names = tuple(dict.fromkeys((*names, c.EPISODE.name, c.STAGE.name)))
+        return tuple(c.TOPICS_BY_NAME[n] for n in names)
+
+
+class RecorderNode(Node):
+    """Subscribes raw to the recorded topics and writes episode bags."""
+
+    def __init__(self) -> None:
+        super().__init__("recorder")
+        self.config = declare_config(self, RecorderConfig)
+        self.out_dir = Path(self.config.out_dir).expanduser().resolve()
+        try:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise ConfigError(f"cannot create out_dir {self.out_dir}: {e.strerror}") from None
+        if not os.access(self.out_dir, os.W_OK):
+            raise ConfigError(f"out_dir {self.out_dir} is not writable")
+        for bag in list_bags(self.out_dir):
+            if mark_interrupted(bag, "recorder died while writing") is not None:
+                self.get_logger().warning(f"{bag.name}: marked incomplete (writer died)")
+        self.topics = self.config.recorded
+        self.writer: EpisodeBagWriter | None = None
+        self._latched: dict[str, bytes] = {}
+        self._transitions: list[tuple[int, Stage]] = []
+        self._stage = Stage.IDLE
+        self.pub_status = publisher(self, c.RECORDER_STATUS)
+        self.pub_progress = publisher(self, c.RECORDER_PROGRESS)
+        for topic in self.topics:
+            self.create_subscription(msg_class(topic.type), topic.name,
+                                     partial(self.on_message, topic), qos_profile(topic.qos),
+                                     raw=True)
+        self.create_timer(self.config.progress_period_s, self.publish_progress)
+        self.publish_status("idle")
+        self.get_logger().info(
+            f"recording {len(self.topics)} topics into {self.out_dir} "
+            f"(compression {self.config.compression.value})")
+
+    def now_ns(self) -> int:
+        """Sim time (the node runs with use_sim_time)."""
+        return int(self.get_clock().now().nanoseconds)
+
+    def publish_status(self, state: str, **extra: Any) -> None:
+        """Latched recorder status."""
+        payload = {"state": state, **extra}
+        self.pub_status.publish(String(data=json.dumps(payload, sort_keys=True)))
+
+    def publish_progress(self) -> None:
+        """Tell the sim how far the recorder has got."""
+        self.pub_progress.publish(Clock(clock=to_time(self.now_ns())))
+
+    # --- data ---------------------------------------------------------------------------
+    def on_message(self, topic: c.Topic, data: bytes) -> None:
+        now = self.now_ns()
+        if topic.name == c.EPISODE.name:
+            self.on_episode(data, now)
+            return
+        if topic.name == c.STAGE.name:
+            self.on_stage(data, now)
+        if topic.qos.durability is c.Durability.TRANSIENT_LOCAL:
+            self._latched[topic.name] = data
+        if self.writer is not None:
+            self._write(topic.name, now, data)
+
+    def _write(self, topic: str, now: int, data: bytes) -> None:
+        assert self.writer is not None
+        try:
+            self.writer.write(topic, now, data)
+        except BagError as e:
+            self.fail(str(e))
+
+    def on_stage(self, data: bytes, now: int) -> None:
+        msg = deserialize_message(data, String)
+        try:
+            self._stage = Stage(msg.data)
+        except ValueError:
+            self.get_logger().error(f"ignoring unknown stage {msg.data!r}")
+            return
+        if self.writer is not None:
+            self._transitions.append((now, self._stage))
+
+    def on_episode(self, data: bytes, now: int) -> None:
+        msg = deserialize_message(data, String)
+        try:
+            payload = json.loads(msg.data)
+            kind, body = parse_event(payload if isinstance(payload, dict) else {})
+        except (json.JSONDecodeError, EpisodeError) as e:
+            self.get_logger().error(f"ignoring bad episode event: {e}")
+            return
+        if kind is EpisodeEvent.BEGIN:
+            self.begin(body, now, data)
+        else:
+            if self.writer is not None:
+                self._write(c.EPISODE.name, now, data)
+            self.end(body, now)
+
+    def begin(self, body: dict[str, Any], now: int, event: bytes) -> None:
+        """Open the bag of a new episode."""
+        if self.writer is not None:
+            old = self.writer.summary.episode_id
+            self.writer.abort(f"superseded by episode {body['episode_id']}")
+            self.get_logger().warning(f"{old}: no END before the next BEGIN; marked incomplete")
+            self.writer = None
+        try:
+            summary = EpisodeSummary.from_dict({**body, "start_ns": now, "status": "recording",
+                                                "info": {"recorder_pid": os.getpid(),
+                                                         "host": socket.gethostname()}})
+        except EpisodeError as e:
+            self.get_logger().error(f"ignoring BEGIN: {e}")
+            self.publish_status("error", episode_id=body.get("episode_id"), reason=str(e))
+            return
+        path = self.out_dir / summary.episode_id
+        try:
+            self.writer = EpisodeBagWriter(
+                path, summary, [(t.name, t.type, t.qos) for t in self.topics],
+                compress=self.config.compression is Compression.ZSTD)
+        except BagError as e:
+            self.get_logger().error(str(e))
+            self.publish_status("error", episode_id=summary.episode_id, reason=str(e))
+            return
+        self._transitions = [(now, self._stage)]
+        for name, data in self._latched.items():
+            self._write(name, now, data)
+        self._write(c.EPISODE.name, now, event)
+        self.publish_status("recording", episode_id=summary.episode_id, bag=str(path))
+        self.get_logger().info(f"{summary.episode_id}: recording")
+
+    def end(self, body: dict[str, Any], now: int) -> None:
+        """Close the bag of the current episode with its outcome."""
+        writer = self.writer
+        if writer is None or writer.summary.episode_id != body["episode_id"]:
+            self.get_logger().error(f"END of {body['episode_id']} without its BEGIN; ignored")
+            return
+        self.writer = None
+        summary = writer.summary
+        segments = segments_from_transitions(self._transitions, summary.start_ns, now)
+        score = body.get("score")
+        final = summary.with_outcome(
+            None if body.get("success") is None else bool(body["success"]),
+            None if score is None else float(score), segments, now, summary.status,
+            **dict(body.get("info") or {}))
+        try:
+            closed = writer.close(final, self.out_dir)
+        except BagError as e:
+            self.fail(str(e))
+            return
+        total = sum(writer.counts.values())
+        self.publish_status("idle", episode_id=closed.episode_id, bag=str(writer.path),
+                            messages=total)
+        self.get_logger().info(f"{closed.episode_id}: closed, {total} messages, "
+                               f"{writer.bytes / 1e6:.1f} MB, stages "
+                               f"{'/'.join(s.stage.value for s in segments) or '-'}")
+
+    def fail(self, reason: str) -> None:
+        """A write failed: keep what is on disk, mark the bag incomplete, report one line."""
+        writer, self.writer = self.writer, None
+        if writer is not None:
+            writer.abort(reason)
+        self.get_logger().error(reason)
+        self.publish_status("error", episode_id=writer.summary.episode_id if writer else None,
+                            reason=reason)
+
+    def destroy_node(self) -> None:
+        if self.writer is not None:
+            self.writer.abort("recorder shut down mid-episode")
+            self.writer = None
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console entry point."""
+    sys.exit(main_for(RecorderNode, "recorder", args))
+
+
+if __name__ == "__main__":
+    main()

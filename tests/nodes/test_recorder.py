@@ -1,0 +1,174 @@
+"""The recorder as a real process next to the sim: lossless bags, crash safety, no overwrite."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+from std_msgs.msg import String
+
+from craft_ros.bags.reader import cdr_stamp_ns, verify_bag
+from craft_ros.episode import EpisodeSummary, begin_event, end_event
+from craft_ros.types import EpisodeKind, Split, Stage
+from launch_py.description import OnExit
+from launch_py.graphs import record_graph
+from msgs_py import contract as c
+from msgs_py.messages import from_time, json_string
+from nodes.common import qos_profile
+
+pytestmark = pytest.mark.graph
+
+STEP_NS = 1_000_000_000 // 240
+
+
+class TaskSide:
+    """The probe playing task manager: stage, instruction and episode events."""
+
+    def __init__(self, probe):
+        self.probe = probe
+        node = probe.node
+        self.pub = {t.name: node.create_publisher(String, t.name, qos_profile(t.qos))
+                    for t in (c.STAGE, c.INSTRUCTION, c.EPISODE)}
+        self.status = probe.subscribe(c.RECORDER_STATUS)
+        self.clock = probe.subscribe(c.CLOCK)
+        assert probe.spin_until(lambda: bool(self.status) and len(self.clock) > 10, timeout=60)
+
+    def now(self) -> int:
+        return from_time(self.clock[-1].clock)
+
+    def spin_sim(self, seconds: float) -> None:
+        t0 = self.now()
+        assert self.probe.spin_until(lambda: self.now() - t0 >= seconds * 1e9, timeout=120)
+
+    def state(self) -> dict:
+        return json.loads(self.status[-1].data)
+
+    def wait_state(self, state: str, episode_id: str) -> dict:
+        ok = self.probe.spin_until(
+            lambda: self.state()["state"] == state and self.state().get("episode_id") == episode_id,
+            timeout=60)
+        assert ok, self.state()
+        return self.state()
+
+    def stage(self, stage: Stage) -> None:
+        self.pub[c.STAGE.name].publish(String(data=stage.value))
+
+    def begin(self, episode_id: str, kind: EpisodeKind = EpisodeKind.FULL) -> None:
+        summary = EpisodeSummary(episode_id, kind, seed=1, split=Split.TRAIN, target="red_cube",
+                                 instruction="pick up the red cube")
+        self.pub[c.INSTRUCTION.name].publish(String(data=summary.instruction))
+        self.stage(Stage.SRP)
+        self.pub[c.EPISODE.name].publish(json_string(begin_event(summary)))
+        self.wait_state("recording", episode_id)
+
+    def end(self, episode_id: str) -> dict:
+        self.pub[c.EPISODE.name].publish(json_string(end_event(episode_id, True, 1.0)))
+        state = self.wait_state("idle", episode_id)
+        self.stage(Stage.IDLE)
+        return state
+
+    def full_episode(self, episode_id: str, seconds: float = 1.0) -> None:
+        self.begin(episode_id)
+        self.spin_sim(seconds)
+        self.stage(Stage.PIP)
+        self.spin_sim(seconds)
+        self.stage(Stage.SRP)
+        self.spin_sim(seconds)
+        self.end(episode_id)
+
+
+def read_all(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
+    out: dict[str, list[tuple[int, bytes]]] = {}
+    with AnyReader([bag]) as reader:
+        for conn, t, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((t, bytes(raw)))
+    return out
+
+
+def assert_contiguous(stamps: list[int], every_steps: int, topic: str) -> None:
+    assert len(stamps) > 5, topic
+    diffs = np.diff(np.array(stamps))
+    expected = every_steps * STEP_NS
+    # Every message of the stream arrived, in order: consecutive stamps differ by one period.
+    assert np.all(np.abs(diffs - expected) <= 1), (topic, np.unique(diffs))
+
+
+def test_bag_holds_every_message_of_every_stream_in_order(launch, probe_factory, tmp_path):
+    graph = launch(record_graph(str(tmp_path / "bags")))
+    task = TaskSide(probe_factory(graph.domain_id))
+    task.full_episode("ep_lossless", seconds=1.5)
+    bag = tmp_path / "bags" / "ep_lossless"
+    report = verify_bag(bag)
+    assert report.ok, report.problems
+    msgs = read_all(bag)
+    for topic in c.RECORDED_TOPICS:
+        assert topic.name in msgs or topic.name in (c.ARM_TRAJECTORY.name, c.GRIPPER_COMMAND.name,
+                                                    c.SIM_SCENE.name), topic.name
+    assert_contiguous([cdr_stamp_ns(d) for _, d in msgs["/clock"]], 1, "/clock")
+    assert_contiguous([cdr_stamp_ns(d) for _, d in msgs["/joint_states"]], 2, "/joint_states")
+    assert_contiguous([cdr_stamp_ns(d) for _, d in msgs["/ee_pose"]], 2, "/ee_pose")
+    for cam in c.CAMERAS:
+        for name in (c.color_topic(cam), c.depth_topic(cam), c.info_topic(cam)):
+            assert_contiguous([cdr_stamp_ns(d) for _, d in msgs[name]], 8, name)
+    # Bag time is sim time, and within a few sim ms of the message's own stamp.
+    log, stamp = zip(*[(t, cdr_stamp_ns(d)) for t, d in msgs["/joint_states"]], strict=True)
+    lag = np.array(log) - np.array(stamp)
+    assert lag.min() >= 0 and lag.max() < 0.3e9
+    summary = report.info.summary
+    assert [s.stage for s in summary.segments] == [Stage.SRP, Stage.PIP, Stage.SRP]
+    assert summary.success is True and summary.score == 1.0
+    assert summary.info["message_counts"]["/clock"] == len(msgs["/clock"])
+    assert len(msgs[c.EPISODE.name]) == 2  # BEGIN and END
+    assert len(msgs[c.INSTRUCTION.name]) == 1  # latched, written at the start
+    index = (tmp_path / "bags" / "episodes.jsonl").read_text().splitlines()
+    assert [json.loads(ln)["bag"] for ln in index] == ["ep_lossless"]
+
+
+def test_sigkill_mid_episode_keeps_earlier_bags_and_marks_the_interrupted_one(
+        launch, probe_factory, tmp_path):
+    desc = record_graph(str(tmp_path / "bags"))
+    desc = replace(desc, nodes=tuple(
+        replace(n, on_exit=OnExit.RESTART) if n.name == "recorder" else n for n in desc.nodes))
+    graph = launch(desc)
+    task = TaskSide(probe_factory(graph.domain_id))
+    task.full_episode("ep_1", seconds=0.5)
+    task.begin("ep_2")
+    task.spin_sim(1.0)
+    recorder = graph.processes["recorder"]
+    os.kill(recorder.popen.pid, signal.SIGKILL)
+    recorder.popen.wait(timeout=10)
+    assert graph.wait(timeout=1.0).name == "CLEAN"  # the policy restarted it
+    assert graph.processes["recorder"].restarts == 1
+    bags = tmp_path / "bags"
+    assert task.probe.spin_until(
+        lambda: json.loads((bags / "ep_2" / "craft_episode.json").read_text())["status"]
+        == "incomplete", timeout=60)
+    first = verify_bag(bags / "ep_1")
+    assert first.ok, first.problems
+    second = verify_bag(bags / "ep_2")
+    assert not second.ok
+    assert any("incomplete" in p for p in second.problems), second.problems
+    # The restarted recorder records the next episode normally.
+    task.full_episode("ep_3", seconds=0.5)
+    assert verify_bag(bags / "ep_3").ok
+
+
+def test_refuses_to_overwrite_an_existing_bag(launch, probe_factory, tmp_path):
+    graph = launch(record_graph(str(tmp_path / "bags")))
+    task = TaskSide(probe_factory(graph.domain_id))
+    task.full_episode("ep_same", seconds=0.3)
+    mcap = tmp_path / "bags" / "ep_same" / "ep_same.mcap"
+    digest = hashlib.sha256(mcap.read_bytes()).hexdigest()
+    summary = EpisodeSummary("ep_same", EpisodeKind.FULL, 1, Split.TRAIN, "red_cube", "again")
+    task.pub[c.EPISODE.name].publish(json_string(begin_event(summary)))
+    state = task.wait_state("error", "ep_same")
+    assert "refusing to overwrite" in state["reason"]
+    assert hashlib.sha256(mcap.read_bytes()).hexdigest() == digest
+    assert verify_bag(tmp_path / "bags" / "ep_same").ok
