@@ -144,6 +144,29 @@ def footprint_radius(obj: CatalogObject) -> float:
     return 0.05  # meshes: the catalog scales them to about 5 cm
 
 
+def _place(objects: list[CatalogObject], dist: SceneDistribution, rng: np.random.Generator,
+           max_tries: int, layouts: int = 50) -> list[PlacedObject] | None:
+    """Rejection-sample non-overlapping footprints; start the layout over when one is stuck."""
+    for _ in range(layouts):
+        placed: list[PlacedObject] = []
+        radii: list[float] = []
+        for obj in objects:
+            r = footprint_radius(obj)
+            for _ in range(max_tries):
+                x = float(rng.uniform(dist.region.x[0] + r, dist.region.x[1] - r))
+                y = float(rng.uniform(dist.region.y[0] + r, dist.region.y[1] - r))
+                if all(math.hypot(x - p.x, y - p.y) >= r + rp + dist.min_gap
+                       for p, rp in zip(placed, radii, strict=True)):
+                    break
+            else:
+                break  # stuck: this layout cannot take the object
+            placed.append(PlacedObject(obj.name, x, y, float(rng.uniform(-math.pi, math.pi))))
+            radii.append(r)
+        if len(placed) == len(objects):
+            return placed
+    return None
+
+
 def sample_scene(
     seed: int,
     split: Split,
@@ -164,22 +187,9 @@ def sample_scene(
     n = min(int(rng.integers(lo, hi + 1)), len(others) + 1)
     chosen = [target] + [others[i] for i in rng.permutation(len(others))[: n - 1]]
 
-    placed: list[PlacedObject] = []
-    radii: list[float] = []
-    for obj in chosen:
-        r = footprint_radius(obj)
-        for _ in range(max_tries):
-            x = float(rng.uniform(dist.region.x[0] + r, dist.region.x[1] - r))
-            y = float(rng.uniform(dist.region.y[0] + r, dist.region.y[1] - r))
-            if all(
-                math.hypot(x - p.x, y - p.y) >= r + rp + dist.min_gap
-                for p, rp in zip(placed, radii, strict=True)
-            ):
-                break
-        else:
-            raise SceneError(f"could not place {obj.name} collision-free (seed={seed})")
-        placed.append(PlacedObject(obj.name, x, y, float(rng.uniform(-math.pi, math.pi))))
-        radii.append(r)
+    placed = _place(chosen, dist, rng, max_tries)
+    if placed is None:
+        raise SceneError(f"could not place {len(chosen)} objects collision-free (seed={seed})")
 
     arm = tuple(
         float(q + rng.uniform(-dist.arm_jitter, dist.arm_jitter)) for q in HOME_Q

@@ -208,7 +208,8 @@ def contract_markdown() -> str:
     rows = ["| topic | type | QoS | provided by | meaning |", "|---|---|---|---|---|"]
     for t in TOPICS:
         q = f"{t.qos.reliability.value}, {t.qos.durability.value}, depth {t.qos.depth}"
-        rows.append(f"| `{t.name}` | `{t.type}` | {q} | {t.provider.value} | {t.description} |")
+        desc = t.description.replace("|", "\\|")
+        rows.append(f"| `{t.name}` | `{t.type}` | {q} | {t.provider.value} | {desc} |")
     for s in SERVICES:
         rows.append(f"| `{s.name}` (service) | `{s.type}` | - | sim only | {s.description} |")
     return "\n".join(rows)

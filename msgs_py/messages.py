@@ -58,13 +58,20 @@ def depth_image(depth: NDArray[np.float32], ns: int, frame_id: str) -> Image:
 
 def image_array(msg: Any) -> NDArray[Any]:
     """numpy view of an rgb8 or 32FC1 sensor_msgs/Image (deserialized by rclpy or rosbags)."""
-    h, w, enc = int(msg.height), int(msg.width), msg.encoding
+    h, w, enc, step = int(msg.height), int(msg.width), msg.encoding, int(msg.step)
     buf = bytes(msg.data) if not isinstance(msg.data, np.ndarray) else msg.data.tobytes()
     if enc == "rgb8":
-        return np.frombuffer(buf, np.uint8).reshape(h, w, 3)
-    if enc == "32FC1":
-        return np.frombuffer(buf, "<f4").reshape(h, w)
-    raise MessageError(f"unsupported image encoding {enc!r}")
+        dtype, channels = np.dtype(np.uint8), 3
+    elif enc == "32FC1":
+        dtype, channels = np.dtype(">f4" if msg.is_bigendian else "<f4"), 1
+    else:
+        raise MessageError(f"unsupported image encoding {enc!r}")
+    row = w * channels * dtype.itemsize
+    if step < row or len(buf) < step * h:
+        raise MessageError(f"{enc} image {w}x{h}: step {step} and {len(buf)} bytes do not fit")
+    rows = np.frombuffer(buf, np.uint8, count=step * h).reshape(h, step)[:, :row]
+    out = np.ascontiguousarray(rows).view(dtype).reshape((h, w, 3) if channels == 3 else (h, w))
+    return out.astype(out.dtype.newbyteorder("=")) if dtype.byteorder == ">" else out
 
 
 def camera_info(k: NDArray[np.float64], width: int, height: int, ns: int,

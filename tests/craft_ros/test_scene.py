@@ -40,24 +40,15 @@ def inside(region: Region, x: float, y: float, r: float = 0.0, eps: float = 1e-1
             and region.y[0] + r - eps <= y <= region.y[1] - r + eps)
 
 
-def try_sample(seed: int, split: Split, candidates=SEEN, targets=None) -> Scene | None:
-    # sample_scene gives up on a few train/test seeds ("could not place ... collision-free");
-    # that defect is reported separately, the properties below are checked on the others.
-    try:
-        return sample_scene(seed, split, candidates, targets)
-    except SceneError as e:
-        if "collision-free" not in str(e):
-            raise
-        return None
+def try_sample(seed: int, split: Split, candidates=SEEN, targets=None) -> Scene:
+    return sample_scene(seed, split, candidates, targets)
 
 
 @pytest.fixture(scope="module")
 def scenes() -> dict[Split, list[Scene]]:
     out: dict[Split, list[Scene]] = {}
     for split in Split:
-        sampled = [try_sample(s, split) for s in SEEDS]
-        out[split] = [sc for sc in sampled if sc is not None]
-        assert len(out[split]) >= 0.95 * len(SEEDS)
+        out[split] = [try_sample(s, split) for s in SEEDS]  # every seed samples
     return out
 
 
@@ -68,9 +59,9 @@ def by_seed(scenes) -> dict[int, dict[Split, Scene]]:
     for split, scs in scenes.items():
         for sc in scs:
             table.setdefault(sc.seed, {})[split] = sc
-    full = {seed: row for seed, row in table.items() if len(row) == len(Split)}
-    assert len(full) >= 0.9 * len(SEEDS)
-    return full
+    assert all(len(row) == len(Split) for row in table.values())
+    assert len(table) == len(SEEDS)
+    return table
 
 
 def test_distributions_per_split():
@@ -150,7 +141,7 @@ def test_target_is_one_of_the_given_targets():
     for split in Split:
         sampled = [try_sample(seed, split, SEEN, TARGETS) for seed in range(100)]
         ok = [sc for sc in sampled if sc is not None]
-        assert len(ok) >= 95
+        assert len(ok) == 100
         for sc in ok:
             assert sc.target in target_names
             assert sc.target in [o.name for o in sc.objects]

@@ -197,7 +197,9 @@ def test_contract_markdown_has_one_row_per_topic_and_service():
         q = topic.qos
         assert f"| {q.reliability.value}, {q.durability.value}, depth {q.depth} |" in row
         assert f"| {topic.provider.value} |" in row
-        assert topic.description in row
+        assert topic.description.replace("|", "\\|") in row
+        # Exactly five cells: pipes inside descriptions are escaped.
+        assert len(re.split(r"(?<!\\)\|", row)) == 7, row
     for row, service in zip(rows[len(TOPICS):], SERVICES, strict=True):
         assert row.startswith(f"| `{service.name}` (service) | `{service.type}` | "), row
         assert service.description in row

@@ -136,11 +136,11 @@ def test_depth_image_survives_cdr_serialization():
 
 def test_image_array_accepts_numpy_data_as_rosbags_gives_it():
     rgb = random_rgb(3, 5, seed=1)
-    fake = SimpleNamespace(height=3, width=5, encoding="rgb8",
+    fake = SimpleNamespace(height=3, width=5, encoding="rgb8", step=15, is_bigendian=0,
                            data=np.frombuffer(rgb.tobytes(), np.uint8))
     np.testing.assert_array_equal(image_array(fake), rgb)
     depth = random_depth(2, 4, seed=2)
-    fake = SimpleNamespace(height=2, width=4, encoding="32FC1",
+    fake = SimpleNamespace(height=2, width=4, encoding="32FC1", step=16, is_bigendian=0,
                            data=np.frombuffer(depth.astype("<f4").tobytes(), np.uint8))
     np.testing.assert_array_equal(image_array(fake), depth)
 
@@ -280,3 +280,21 @@ def test_parse_json_string_rejects_non_json(data):
 def test_parse_json_string_rejects_non_objects(value):
     with pytest.raises(MessageError, match="JSON payload is not an object"):
         parse_json_string(String(data=json.dumps(value)))
+
+
+def test_image_array_honours_row_padding_and_big_endian():
+    padded = SimpleNamespace(height=2, width=3, encoding="rgb8", step=12, is_bigendian=0,
+                             data=bytes(range(24)))
+    out = image_array(padded)
+    assert out.shape == (2, 3, 3)
+    np.testing.assert_array_equal(out[1, 0], [12, 13, 14])
+    big = SimpleNamespace(height=1, width=2, encoding="32FC1", step=8, is_bigendian=1,
+                          data=np.array([1.0, 2.0], ">f4").tobytes())
+    np.testing.assert_array_equal(image_array(big), [[1.0, 2.0]])
+
+
+def test_image_array_refuses_short_data():
+    short = SimpleNamespace(height=2, width=3, encoding="rgb8", step=9, is_bigendian=0,
+                            data=bytes(10))
+    with pytest.raises(MessageError, match="do not fit"):
+        image_array(short)
