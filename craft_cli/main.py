@@ -15,6 +15,7 @@ from craft_ros.errors import CraftError
 COMMANDS = (
     "craft_cli.commands.launch",
     "craft_cli.commands.bench",
+    "craft_cli.commands.bag",
 )
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from collections import defaultdict
@@ -17,11 +18,16 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from std_msgs.msg import String
 
+from craft_ros.episode import EpisodeSummary, begin_event, end_event
+from craft_ros.types import EpisodeKind, Split, Stage
 from launch_py.description import LaunchDescription
+from launch_py.graphs import record_graph
 from launch_py.launcher import Launcher
+from msgs_py import contract as c
 from msgs_py.contract import Topic
-from msgs_py.messages import msg_class
+from msgs_py.messages import from_time, json_string, msg_class
 from nodes.common import qos_profile
 
 
@@ -103,3 +109,75 @@ def probe_factory() -> Iterator[Callable[[int], Probe]]:
     yield make
     for p in probes:
         p.close()
+
+
+class TaskSide:
+    """The probe playing task manager: stage, instruction and episode events."""
+
+    def __init__(self, probe):
+        self.probe = probe
+        node = probe.node
+        self.pub = {t.name: node.create_publisher(String, t.name, qos_profile(t.qos))
+                    for t in (c.STAGE, c.INSTRUCTION, c.EPISODE)}
+        self.status = probe.subscribe(c.RECORDER_STATUS)
+        self.clock = probe.subscribe(c.CLOCK)
+        assert probe.spin_until(lambda: bool(self.status) and len(self.clock) > 10, timeout=60)
+
+    def now(self) -> int:
+        return from_time(self.clock[-1].clock)
+
+    def spin_sim(self, seconds: float) -> None:
+        t0 = self.now()
+        assert self.probe.spin_until(lambda: self.now() - t0 >= seconds * 1e9, timeout=120)
+
+    def state(self) -> dict:
+        return json.loads(self.status[-1].data)
+
+    def wait_state(self, state: str, episode_id: str) -> dict:
+        ok = self.probe.spin_until(
+            lambda: self.state()["state"] == state and self.state().get("episode_id") == episode_id,
+            timeout=60)
+        assert ok, self.state()
+        return self.state()
+
+    def stage(self, stage: Stage) -> None:
+        self.pub[c.STAGE.name].publish(String(data=stage.value))
+
+    def begin(self, episode_id: str, kind: EpisodeKind = EpisodeKind.FULL) -> None:
+        summary = EpisodeSummary(episode_id, kind, seed=1, split=Split.TRAIN, target="red_cube",
+                                 instruction="pick up the red cube")
+        self.pub[c.INSTRUCTION.name].publish(String(data=summary.instruction))
+        self.stage(Stage.SRP)
+        self.pub[c.EPISODE.name].publish(json_string(begin_event(summary)))
+        self.wait_state("recording", episode_id)
+
+    def end(self, episode_id: str) -> dict:
+        self.pub[c.EPISODE.name].publish(json_string(end_event(episode_id, True, 1.0)))
+        state = self.wait_state("idle", episode_id)
+        self.stage(Stage.IDLE)
+        return state
+
+    def full_episode(self, episode_id: str, seconds: float = 1.0) -> None:
+        self.begin(episode_id)
+        self.spin_sim(seconds)
+        self.stage(Stage.PIP)
+        self.spin_sim(seconds)
+        self.stage(Stage.SRP)
+        self.spin_sim(seconds)
+        self.end(episode_id)
+
+
+
+
+@pytest.fixture(scope="session")
+def recorded_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One full-stage episode recorded through the real sim + recorder graph (read-only)."""
+    out = tmp_path_factory.mktemp("recorded") / "bags"
+    launcher = Launcher(record_graph(str(out)), log_dir=out.parent / "logs").start()
+    probe = Probe(launcher.domain_id, name="fixture_probe")
+    try:
+        TaskSide(probe).full_episode("ep_fixture", seconds=0.5)
+    finally:
+        probe.close()
+        launcher.shutdown(grace=3.0)
+    return out / "ep_fixture"

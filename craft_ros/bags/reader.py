@@ -6,6 +6,7 @@ import struct
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections.abc import Iterator
 from typing import Any
 
 import yaml
@@ -98,6 +99,8 @@ def _open_error(bag: Path, e: Exception) -> BagError:
     text = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
     if not (bag / "metadata.yaml").exists():
         return BagError(f"{bag}: no metadata.yaml (recording never finished)")
+    if "end magic" in text:
+        text = "MCAP file is truncated (no footer or index)"
     return BagError(f"{bag}: unreadable: {text}")
 
 
@@ -114,7 +117,9 @@ def bag_info(bag: Path) -> BagInfo:
                 topics.append(TopicInfo(conn.topic, conn.msgtype, n, 0, 0))
             firsts: dict[str, int] = {}
             lasts: dict[str, int] = {}
-            for conn, t, _ in reader.messages():
+            for conn, t, raw in reader.messages():
+                # Rates by the messages' own stamps where they have one (bag time jitters).
+                t = cdr_stamp_ns(raw) if conn.msgtype in STAMPED_TYPES else t
                 firsts.setdefault(conn.topic, t)
                 lasts[conn.topic] = t
             start, end = reader.start_time, reader.end_time
@@ -233,3 +238,37 @@ def _check_stages(summary: EpisodeSummary) -> list[str]:
 
 def _contiguous(segments: tuple[Segment, ...]) -> bool:
     return all(a.end_ns == b.start_ns for a, b in zip(segments, segments[1:], strict=False))
+
+
+@dataclass(frozen=True)
+class RawMessage:
+    """A message as stored: topic, type, bag time and CDR bytes."""
+
+    topic: str
+    msgtype: str
+    log_ns: int
+    data: bytes
+
+
+def iter_raw(bag: Path, topics: tuple[str, ...] | None = None) -> Iterator[RawMessage]:
+    """Every message of a bag in time order (file order for equal times)."""
+    bag = Path(bag)
+    try:
+        with AnyReader([bag]) as reader:
+            conns = [x for x in reader.connections if topics is None or x.topic in topics]
+            for conn, t, raw in reader.messages(connections=conns):
+                yield RawMessage(conn.topic, conn.msgtype, t, bytes(raw))
+    except (AnyReaderError, ReaderError, OSError, KeyError, ValueError, struct.error) as e:
+        raise _open_error(bag, e) from None
+
+
+def decoded(bag: Path, topics: tuple[str, ...]) -> Iterator[tuple[str, int, Any]]:
+    """(topic, bag time, deserialized message) for the given topics, in time order."""
+    bag = Path(bag)
+    try:
+        with AnyReader([bag]) as reader:
+            conns = [x for x in reader.connections if x.topic in topics]
+            for conn, t, raw in reader.messages(connections=conns):
+                yield conn.topic, t, reader.deserialize(raw, conn.msgtype)
+    except (AnyReaderError, ReaderError, OSError, KeyError, ValueError, struct.error) as e:
+        raise _open_error(bag, e) from None

@@ -12,76 +12,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
-from std_msgs.msg import String
 
 from craft_ros.bags.reader import cdr_stamp_ns, verify_bag
-from craft_ros.episode import EpisodeSummary, begin_event, end_event
+from craft_ros.episode import EpisodeSummary, begin_event
 from craft_ros.types import EpisodeKind, Split, Stage
 from launch_py.description import OnExit
 from launch_py.graphs import record_graph
 from msgs_py import contract as c
-from msgs_py.messages import from_time, json_string
-from nodes.common import qos_profile
+from msgs_py.messages import json_string
 
 pytestmark = pytest.mark.graph
 
+from tests.conftest import TaskSide
+
 STEP_NS = 1_000_000_000 // 240
-
-
-class TaskSide:
-    """The probe playing task manager: stage, instruction and episode events."""
-
-    def __init__(self, probe):
-        self.probe = probe
-        node = probe.node
-        self.pub = {t.name: node.create_publisher(String, t.name, qos_profile(t.qos))
-                    for t in (c.STAGE, c.INSTRUCTION, c.EPISODE)}
-        self.status = probe.subscribe(c.RECORDER_STATUS)
-        self.clock = probe.subscribe(c.CLOCK)
-        assert probe.spin_until(lambda: bool(self.status) and len(self.clock) > 10, timeout=60)
-
-    def now(self) -> int:
-        return from_time(self.clock[-1].clock)
-
-    def spin_sim(self, seconds: float) -> None:
-        t0 = self.now()
-        assert self.probe.spin_until(lambda: self.now() - t0 >= seconds * 1e9, timeout=120)
-
-    def state(self) -> dict:
-        return json.loads(self.status[-1].data)
-
-    def wait_state(self, state: str, episode_id: str) -> dict:
-        ok = self.probe.spin_until(
-            lambda: self.state()["state"] == state and self.state().get("episode_id") == episode_id,
-            timeout=60)
-        assert ok, self.state()
-        return self.state()
-
-    def stage(self, stage: Stage) -> None:
-        self.pub[c.STAGE.name].publish(String(data=stage.value))
-
-    def begin(self, episode_id: str, kind: EpisodeKind = EpisodeKind.FULL) -> None:
-        summary = EpisodeSummary(episode_id, kind, seed=1, split=Split.TRAIN, target="red_cube",
-                                 instruction="pick up the red cube")
-        self.pub[c.INSTRUCTION.name].publish(String(data=summary.instruction))
-        self.stage(Stage.SRP)
-        self.pub[c.EPISODE.name].publish(json_string(begin_event(summary)))
-        self.wait_state("recording", episode_id)
-
-    def end(self, episode_id: str) -> dict:
-        self.pub[c.EPISODE.name].publish(json_string(end_event(episode_id, True, 1.0)))
-        state = self.wait_state("idle", episode_id)
-        self.stage(Stage.IDLE)
-        return state
-
-    def full_episode(self, episode_id: str, seconds: float = 1.0) -> None:
-        self.begin(episode_id)
-        self.spin_sim(seconds)
-        self.stage(Stage.PIP)
-        self.spin_sim(seconds)
-        self.stage(Stage.SRP)
-        self.spin_sim(seconds)
-        self.end(episode_id)
 
 
 def read_all(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
@@ -120,10 +64,12 @@ def test_bag_holds_every_message_of_every_stream_in_order(launch, probe_factory,
     # Bag time is sim time, and within a few sim ms of the message's own stamp.
     log, stamp = zip(*[(t, cdr_stamp_ns(d)) for t, d in msgs["/joint_states"]], strict=True)
     lag = np.array(log) - np.array(stamp)
-    assert lag.min() >= 0 and lag.max() < 0.3e9
+    assert lag.min() >= 0
+    assert lag.max() < 0.3e9
     summary = report.info.summary
     assert [s.stage for s in summary.segments] == [Stage.SRP, Stage.PIP, Stage.SRP]
-    assert summary.success is True and summary.score == 1.0
+    assert summary.success is True
+    assert summary.score == 1.0
     assert summary.info["message_counts"]["/clock"] == len(msgs["/clock"])
     assert len(msgs[c.EPISODE.name]) == 2  # BEGIN and END
     assert len(msgs[c.INSTRUCTION.name]) == 1  # latched, written at the start

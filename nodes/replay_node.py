@@ -1,0 +1,141 @@
+"""replay node: publishes a recorded bag back onto its topics, /clock included.
+
+Messages go out as stored (CDR bytes, no re-serialization), paced by bag time / rate
+(rate 0 = as fast as possible). Like the sim, it never runs more than recorder_lead_s ahead
+of a live recorder, so replay followed by re-recording loses nothing. /craft/episode events
+are barriers: a short pause before each lets every earlier message land first.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from craft_ros.bags.errors import BagError
+from craft_ros.bags.reader import bag_info, iter_raw
+from craft_ros.errors import ConfigError
+from msgs_py import contract as c
+from msgs_py.messages import from_time, msg_class
+from nodes.common import main_for, declare_config, qos_profile, subscription
+
+BARRIER_S = 0.25
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    """Parameters of the replay node."""
+
+    bag: str = ""
+    rate: float = 1.0  # 0 = as fast as possible
+    loop: bool = False
+    recorder_lead_s: float = 0.25  # 0 = do not wait for a recorder
+    start_delay_s: float = 1.0  # wall time for subscribers to match before the first message
+
+    def __post_init__(self) -> None:
+        if not self.bag:
+            raise ConfigError("parameter bag is required")
+        if self.rate < 0:
+            raise ConfigError(f"rate must be >= 0, got {self.rate}")
+        if self.recorder_lead_s < 0 or self.start_delay_s < 0:
+            raise ConfigError("recorder_lead_s and start_delay_s must be >= 0")
+
+
+class ReplayNode(Node):
+    """Publishes a bag's messages on their topics."""
+
+    def __init__(self) -> None:
+        super().__init__("replay")
+        self.config = declare_config(self, ReplayConfig)
+        self.bag = Path(self.config.bag)
+        try:
+            self.info = bag_info(self.bag)
+        except BagError as e:
+            raise ConfigError(str(e)) from None
+        self.publishers_by_topic = {}
+        for t in self.info.topics:
+            contract = c.TOPICS_BY_NAME.get(t.name)
+            qos = qos_profile(contract.qos if contract else c.SENSOR_QOS)
+            self.publishers_by_topic[t.name] = self.create_publisher(
+                msg_class(t.type), t.name, qos)
+        self._recorder_ns = -1
+        self._recorder_wall = 0.0
+        self.published = 0
+        if self.config.recorder_lead_s > 0:
+            subscription(self, c.RECORDER_PROGRESS, self.on_progress)
+
+    def on_progress(self, msg: Clock) -> None:
+        self._recorder_ns = max(self._recorder_ns, from_time(msg.clock))
+        self._recorder_wall = time.monotonic()
+
+    def _wait_recorder(self, executor: SingleThreadedExecutor, clock_ns: int) -> None:
+        lead = int(self.config.recorder_lead_s * 1e9)
+        while (self._recorder_ns >= 0 and clock_ns - self._recorder_ns > lead
+               and self.context.ok()):
+            if time.monotonic() - self._recorder_wall > 2.0:
+                self._recorder_ns = -1
+                return
+            executor.spin_once(timeout_sec=0.002)
+
+    def run(self) -> None:
+        """Replay once (or forever with loop)."""
+        executor = SingleThreadedExecutor()
+        executor.add_node(self)
+        end = time.monotonic() + self.config.start_delay_s
+        while time.monotonic() < end and self.context.ok():
+            executor.spin_once(timeout_sec=0.05)
+        while self.context.ok():
+            self.replay_once(executor)
+            if not self.config.loop:
+                break
+        # Let reliable subscribers fetch the tail before the publishers go away.
+        end = time.monotonic() + BARRIER_S
+        while time.monotonic() < end and self.context.ok():
+            executor.spin_once(timeout_sec=0.02)
+        self.get_logger().info(f"replayed {self.published} messages from {self.bag}")
+
+    def replay_once(self, executor: SingleThreadedExecutor) -> None:
+        """Publish every message of the bag, paced by bag time."""
+        rate = self.config.rate
+        wall0 = time.monotonic()
+        first = None
+        clock_ns = 0
+        for msg in iter_raw(self.bag):
+            if not self.context.ok():
+                return
+            first = msg.log_ns if first is None else first
+            if rate > 0:
+                due = wall0 + (msg.log_ns - first) / 1e9 / rate
+                while time.monotonic() < due:
+                    executor.spin_once(timeout_sec=min(0.01, max(0.0, due - time.monotonic())))
+            if msg.topic == c.CLOCK.name:
+                clock_ns = msg.log_ns
+                self._wait_recorder(executor, clock_ns)
+            if msg.topic == c.EPISODE.name:
+                self._pause(executor, BARRIER_S)
+            self.publishers_by_topic[msg.topic].publish(msg.data)
+            self.published += 1
+            if msg.topic == c.EPISODE.name:
+                self._pause(executor, BARRIER_S)
+            else:
+                executor.spin_once(timeout_sec=0.0)
+
+    def _pause(self, executor: SingleThreadedExecutor, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and self.context.ok():
+            executor.spin_once(timeout_sec=0.01)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console entry point."""
+    sys.exit(main_for(ReplayNode, "replay", args))
+
+
+if __name__ == "__main__":
+    main()
