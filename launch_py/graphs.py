@@ -22,6 +22,13 @@ def sim_graph() -> LaunchDescription:
     ))
 
 
+def recorder_graph(out_dir: str = "bags") -> LaunchDescription:
+    """The recorder alone (for live robots, or for re-recording a replay)."""
+    return LaunchDescription("recorder", (
+        NodeSpec("nodes.recorder_node", "recorder", parameters={"out_dir": out_dir}),
+    ))
+
+
 def record_graph(out_dir: str = "bags") -> LaunchDescription:
     """The simulator and the recorder: bags of whatever episodes a task side announces."""
     return LaunchDescription("record", (
@@ -33,6 +40,7 @@ def record_graph(out_dir: str = "bags") -> LaunchDescription:
 GRAPHS: dict[str, Callable[[], LaunchDescription]] = {
     "sim": sim_graph,
     "record": record_graph,
+    "recorder": recorder_graph,
 }
 
 

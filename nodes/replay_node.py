@@ -36,7 +36,7 @@ class ReplayConfig:
     rate: float = 1.0  # 0 = as fast as possible
     loop: bool = False
     recorder_lead_s: float = 0.25  # 0 = do not wait for a recorder
-    start_delay_s: float = 1.0  # wall time for subscribers to match before the first message
+    start_delay_s: float = 3.0  # at most this long for every topic to find a subscriber
 
     def __post_init__(self) -> None:
         if not self.bag:
@@ -87,8 +87,12 @@ class ReplayNode(Node):
         """Replay once (or forever with loop)."""
         executor = SingleThreadedExecutor()
         executor.add_node(self)
+        # Volatile messages published before discovery completes are lost: wait for matches.
         end = time.monotonic() + self.config.start_delay_s
         while time.monotonic() < end and self.context.ok():
+            if all(p.get_subscription_count() > 0 for p in self.publishers_by_topic.values()):
+                self._pause(executor, 0.2)
+                break
             executor.spin_once(timeout_sec=0.05)
         while self.context.ok():
             self.replay_once(executor)
