@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import re
 from dataclasses import asdict, dataclass, field, replace
-from enum import Enum
+from enum import StrEnum
 from typing import Any
 
 from craft_ros.errors import CraftError
@@ -23,14 +23,14 @@ class EpisodeError(CraftError, ValueError):
     """An episode event or summary is malformed."""
 
 
-class EpisodeEvent(str, Enum):
+class EpisodeEvent(StrEnum):
     """Kinds of /craft/episode events."""
 
     BEGIN = "begin"
     END = "end"
 
 
-class BagStatus(str, Enum):
+class BagStatus(StrEnum):
     """Lifecycle of a recorded bag."""
 
     RECORDING = "recording"  # being written (or the writer died: see verify)
@@ -150,7 +150,7 @@ def end_event(episode_id: str, success: bool | None, score: float | None,
 def parse_event(payload: dict[str, Any]) -> tuple[EpisodeEvent, dict[str, Any]]:
     """Kind and body of an event payload."""
     try:
-        kind = EpisodeEvent(payload.get("event"))
+        kind = EpisodeEvent(str(payload.get("event")))
     except ValueError:
         raise EpisodeError(f"unknown episode event {payload.get('event')!r}") from None
     if "episode_id" not in payload:

@@ -60,6 +60,7 @@ def image_array(msg: Any) -> NDArray[Any]:
     """numpy view of an rgb8 or 32FC1 sensor_msgs/Image (deserialized by rclpy or rosbags)."""
     h, w, enc, step = int(msg.height), int(msg.width), msg.encoding, int(msg.step)
     buf = bytes(msg.data) if not isinstance(msg.data, np.ndarray) else msg.data.tobytes()
+    dtype: np.dtype[Any]
     if enc == "rgb8":
         dtype, channels = np.dtype(np.uint8), 3
     elif enc == "32FC1":

@@ -14,7 +14,7 @@ import os
 import socket
 import sys
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -41,7 +41,7 @@ from msgs_py.messages import msg_class, to_time
 from nodes.common import declare_config, main_for, publisher, qos_profile
 
 
-class Compression(str, Enum):
+class Compression(StrEnum):
     """Bag compression."""
 
     NONE = "none"

@@ -13,7 +13,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -23,7 +22,7 @@ from craft_ros.bags.reader import bag_info, iter_raw
 from craft_ros.errors import ConfigError
 from msgs_py import contract as c
 from msgs_py.messages import from_time, msg_class
-from nodes.common import main_for, declare_config, qos_profile, subscription
+from nodes.common import declare_config, main_for, qos_profile, subscription
 
 BARRIER_S = 0.25
 

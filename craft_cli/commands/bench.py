@@ -18,6 +18,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--height", type=int, default=128)
     s.add_argument("--out", type=Path, default=Path("bags/bench"), help="directory for JSON")
     s.set_defaults(func=run_sim)
+    r = bsub.add_parser("record", help="recorder throughput and loss vs the raw-writer bound")
+    r.add_argument("--seconds", type=float, default=10.0, help="sim seconds of the episode")
+    r.add_argument("--no-cameras", action="store_true",
+                   help="cameras off: the sim runs ~15x real time, stressing message rate")
+    r.add_argument("--out", type=Path, default=Path("bags/bench"), help="directory for JSON")
+    r.set_defaults(func=run_record)
 
 
 def write_result(out_dir: Path, name: str, result: dict[str, Any]) -> Path:
@@ -36,4 +42,13 @@ def run_sim(args: argparse.Namespace) -> int:
     from sim_bridge.bench import bench_sim
 
     write_result(args.out, "sim", bench_sim(args.seconds, args.width, args.height))
+    return 0
+
+
+def run_record(args: argparse.Namespace) -> int:
+    """Run the recorder benchmark."""
+    from craft_cli.benchmarks.record import bench_record
+
+    name = "record_nocam" if args.no_cameras else "record"
+    write_result(args.out, name, bench_record(args.seconds, cameras=not args.no_cameras))
     return 0

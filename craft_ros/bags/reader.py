@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
+import itertools
 import struct
 from collections import defaultdict
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from collections.abc import Iterator
 from typing import Any
 
 import yaml
-
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.rosbag2 import ReaderError
 
@@ -237,7 +237,7 @@ def _check_stages(summary: EpisodeSummary) -> list[str]:
 
 
 def _contiguous(segments: tuple[Segment, ...]) -> bool:
-    return all(a.end_ns == b.start_ns for a, b in zip(segments, segments[1:], strict=False))
+    return all(a.end_ns == b.start_ns for a, b in itertools.pairwise(segments))
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from collections import Counter
 from pathlib import Path
 
@@ -22,7 +23,7 @@ from rosbags.typesys.store import Typestore
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import CUSTOM_DATA_KEY, append_index, write_sidecar
 from craft_ros.episode import BagStatus, EpisodeSummary
-from msgs_py.contract import QoS, Durability, Reliability
+from msgs_py.contract import Durability, QoS, Reliability
 
 _TYPESTORE: Typestore | None = None
 
@@ -117,18 +118,15 @@ class EpisodeBagWriter:
         marked = self.summary.with_outcome(self.summary.success, self.summary.score,
                                            self.summary.segments, self.summary.end_ns,
                                            BagStatus.INCOMPLETE, interrupted=reason)
-        try:
+        # On a full disk the sidecar may not update; the missing metadata.yaml still marks it.
+        with contextlib.suppress(OSError):
             write_sidecar(self.path, marked)
-        except OSError:
-            pass  # e.g. disk full: the missing metadata.yaml still marks the bag incomplete
         self.summary = marked
         return marked
 
     def _abort_quietly(self) -> None:
-        try:
+        with contextlib.suppress(WriterError, OSError, AttributeError):
             self._writer.abort()
-        except (WriterError, OSError, AttributeError):
-            pass
 
 
 def _reason(e: BaseException) -> str:

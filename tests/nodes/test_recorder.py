@@ -20,10 +20,9 @@ from launch_py.description import OnExit
 from launch_py.graphs import record_graph
 from msgs_py import contract as c
 from msgs_py.messages import json_string
+from tests.conftest import TaskSide
 
 pytestmark = pytest.mark.graph
-
-from tests.conftest import TaskSide
 
 STEP_NS = 1_000_000_000 // 240
 
