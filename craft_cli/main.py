@@ -16,6 +16,7 @@ COMMANDS = (
     "craft_cli.commands.launch",
     "craft_cli.commands.bench",
     "craft_cli.commands.bag",
+    "craft_cli.commands.demo",
 )
 
 

@@ -48,6 +48,7 @@ EVENT_QOS = QoS(Reliability.RELIABLE, Durability.TRANSIENT_LOCAL, 50)
 class Provider(StrEnum):
     """Who publishes a topic: what a real set-up must supply in the sim node's place."""
 
+    SIMULATOR = "simulator (absent on a real robot)"
     ROBOT = "robot driver"
     CAMERA = "camera driver"
     CRAFT = "craft nodes"
@@ -112,8 +113,8 @@ def pose_topic(camera: str) -> str:
     return f"/camera/{camera}/pose"
 
 
-CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", SENSOR_QOS, Provider.SIM,
-              "simulation time; on a real robot, absent (wall time)")
+CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", SENSOR_QOS, Provider.SIMULATOR,
+              "simulation time, every physics step; nodes run with use_sim_time")
 JOINT_STATES = Topic("/joint_states", "sensor_msgs/msg/JointState", SENSOR_QOS, Provider.ROBOT,
                      "panda_joint1..7 + panda_finger_joint1..2, position/velocity/effort, "
                      ">= 100 Hz")
