@@ -17,6 +17,7 @@ COMMANDS = (
     "craft_cli.commands.bench",
     "craft_cli.commands.bag",
     "craft_cli.commands.demo",
+    "craft_cli.commands.annotate",
 )
 
 

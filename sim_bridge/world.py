@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -18,11 +17,12 @@ import pybullet_data
 from numpy.typing import NDArray
 from pybullet_utils.bullet_client import BulletClient
 
-from craft_ros.catalog import CatalogObject, Shape, get_object
+from craft_ros.catalog import CatalogObject, get_object
 from craft_ros.errors import ConfigError, CraftError
 from craft_ros.geometry import Pose, look_at
 from craft_ros.scene import Scene
 from msgs_py.contract import ARM_JOINTS, FINGER_JOINTS, GRIPPER_OPEN_WIDTH
+from sim_bridge.shapes import create_object_shape
 
 
 class SimError(CraftError):
@@ -109,6 +109,7 @@ class SimWorld:
         self.bodies: dict[str, int] = {}
         self.steps = 0
         self._objects: dict[str, int] = {}
+        self._rest_orn: dict[str, tuple[float, ...]] = {}
         self._scene: Scene | None = None
         self._light: dict[str, Any] = {}
         self._build_static()
@@ -173,34 +174,13 @@ class SimWorld:
 
     def _make_object(self, obj: CatalogObject) -> int:
         c = self.client
-        sx, sy, sz = obj.size
-        base_orn = (0.0, 0.0, 0.0, 1.0)
-        if obj.shape is Shape.BOX:
-            half = (sx / 2, sy / 2, sz / 2)
-            col = c.createCollisionShape(pb.GEOM_BOX, halfExtents=half)
-            vis = c.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=obj.rgba)
-        elif obj.shape is Shape.CYLINDER:
-            col = c.createCollisionShape(pb.GEOM_CYLINDER, radius=sx, height=sy)
-            vis = c.createVisualShape(pb.GEOM_CYLINDER, radius=sx, length=sy, rgbaColor=obj.rgba)
-        elif obj.shape is Shape.SPHERE:
-            col = c.createCollisionShape(pb.GEOM_SPHERE, radius=sx)
-            vis = c.createVisualShape(pb.GEOM_SPHERE, radius=sx, rgbaColor=obj.rgba)
-        elif obj.shape is Shape.CAPSULE:
-            col = c.createCollisionShape(pb.GEOM_CAPSULE, radius=sx, height=sy)
-            vis = c.createVisualShape(pb.GEOM_CAPSULE, radius=sx, length=sy, rgbaColor=obj.rgba)
-            base_orn = tuple(c.getQuaternionFromEuler((math.pi / 2, 0, 0)))  # lying down
-        else:
-            path = os.path.join(pybullet_data.getDataPath(), obj.mesh)
-            col = c.createCollisionShape(pb.GEOM_MESH, fileName=path, meshScale=obj.size)
-            vis = c.createVisualShape(pb.GEOM_MESH, fileName=path, meshScale=obj.size,
-                                      rgbaColor=obj.rgba)
+        col, vis, base_orn = create_object_shape(c, obj)
         if col < 0 or vis < 0:
             raise SimError(f"could not create the shape of {obj.name}")
         body = int(c.createMultiBody(obj.mass, col, vis, basePosition=(0, 0, 1.0),
                                      baseOrientation=base_orn))
         c.changeDynamics(body, -1, lateralFriction=1.0, spinningFriction=0.005,
                          rollingFriction=0.0005)
-        self._rest_orn = getattr(self, "_rest_orn", {})
         self._rest_orn[obj.name] = base_orn
         return body
 
