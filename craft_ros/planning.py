@@ -1,0 +1,512 @@
+"""Motion planning for the Panda: OMPL RRTConnect in joint space, straight Cartesian segments,
+and time parameterisation with ruckig. Pure logic (no rclpy, no pybullet).
+
+Determinism. OMPL draws every random number from RNG instances whose seeds come from one
+process-wide seed generator; ``ompl.util.RNG.setSeed(s)`` re-seeds that generator even after
+RNGs exist (it then logs "Random number generation already started", which is muted here).
+Every plan call draws ``s`` from the injected numpy Generator, re-seeds, and builds a fresh
+SimpleSetup (planner, samplers, nearest-neighbour structure, simplifier), so the same
+(start, goal, scene, generator state) gives the same path, in this process or another. This
+holds as long as (a) RRTConnect and the simplifier finish before their time limits (a time-out
+stops them at a machine-dependent point) and (b) no other thread creates OMPL RNGs meanwhile
+(OMPL's seed generator is global). ``PlanInfo.simplify_hit_time_limit`` reports (a).
+
+Time parameterisation. Ruckig's community version has no intermediate waypoints, so paths are
+retimed by path scaling: the path is split at its corners (consecutive joint-space directions
+more than ``corner_angle`` apart; every vertex of an OMPL path, none inside a dense Cartesian
+path), and each piece is traversed from rest to rest along its own polyline with a 1-DOF ruckig
+profile of the arc length s, whose velocity/acceleration/jerk limits are the joint limits
+divided by the largest |dq_j/ds| on the piece. Straight pieces are then exactly time-optimal
+under the box limits and the robot never leaves the collision-checked polyline. Durations are
+whole 120 Hz periods (ruckig's discrete durations), so the samples lie on one 120 Hz grid that
+starts at the start and ends exactly at the goal, at rest. The sampled trajectory is verified
+by finite differences and the limits scaled down and retried if the curvature of a dense piece
+pushes a joint over them.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from ruckig import DurationDiscretization, InputParameter, Result, Ruckig, Trajectory
+
+from craft_ros.collision import CollisionChecker, Contact
+from craft_ros.errors import CraftError
+from craft_ros.geometry import Pose, matrix_to_quat, quat_to_matrix
+from craft_ros.kinematics import (
+    A_MAX,
+    DOF,
+    J_MAX,
+    Q_MAX,
+    Q_MIN,
+    V_MAX,
+    IKError,
+    IKOptions,
+    fk,
+    solve_ik,
+)
+from craft_ros.trajectory import JointTrajectory
+from msgs_py.contract import ARM_JOINTS
+
+FloatArray = NDArray[np.float64]
+
+SAMPLE_HZ = 120.0
+
+
+class PlanningFailure(StrEnum):
+    """Why a motion could not be planned."""
+
+    INVALID_REQUEST = "invalid_request"  # malformed input (shape, non-finite, bad option)
+    START_OUT_OF_LIMITS = "start_out_of_limits"
+    GOAL_OUT_OF_LIMITS = "goal_out_of_limits"
+    START_IN_COLLISION = "start_in_collision"
+    GOAL_IN_COLLISION = "goal_in_collision"
+    NO_IK = "no_ik"  # no (collision-free) joint configuration reaches the pose
+    NO_PATH = "no_path"  # the planner gave up without an exact solution
+    TIMEOUT = "timeout"  # no path within the time limit (RRTConnect cannot prove none exists)
+    CARTESIAN_DISCONTINUITY = "cartesian_discontinuity"  # IK jumped between line waypoints
+    CARTESIAN_COLLISION = "cartesian_collision"
+    TIME_PARAMETERIZATION = "time_parameterization"  # ruckig failed or limits unmet
+
+
+class PlanningError(CraftError):
+    """A motion could not be planned; `reason` is a PlanningFailure, `contacts` the colliding
+    (link, obstacle) pairs when the reason is a collision."""
+
+    def __init__(self, reason: PlanningFailure, message: str,
+                 contacts: tuple[Contact, ...] = ()) -> None:
+        super().__init__(f"{reason.value}: {message}")
+        self.reason = reason
+        self.contacts = contacts
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """Tuning of plan_joint_path."""
+
+    timeout: float = 2.0  # s, RRTConnect
+    resolution: float = math.radians(1.5)  # rad: max joint step between checked states
+    simplify: bool = True
+    simplify_timeout: float = 1.0  # s, OMPL simplifySolution
+    range: float = 0.0  # rad (L2), RRTConnect's extension length; 0 = OMPL default
+    try_direct: bool = True  # return [start, goal] without sampling if that motion is free
+
+    def __post_init__(self) -> None:
+        if self.timeout <= 0 or self.resolution <= 0 or self.simplify_timeout < 0:
+            raise ValueError("timeout and resolution must be > 0, simplify_timeout >= 0")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Per-joint velocity, acceleration and jerk limits (defaults: the Panda datasheet)."""
+
+    velocity: FloatArray = field(default_factory=lambda: V_MAX.copy())
+    acceleration: FloatArray = field(default_factory=lambda: A_MAX.copy())
+    jerk: FloatArray = field(default_factory=lambda: J_MAX.copy())
+
+    def scaled(self, velocity: float = 1.0, acceleration: float = 1.0,
+               jerk: float = 1.0) -> Limits:
+        """Limits scaled by factors in (0, 1] (like MoveIt's scaling factors)."""
+        for v in (velocity, acceleration, jerk):
+            if not 0 < v <= 1:
+                raise ValueError(f"scaling factors must be in (0, 1], got {v}")
+        return Limits(self.velocity * velocity, self.acceleration * acceleration,
+                      self.jerk * jerk)
+
+
+@dataclass(frozen=True)
+class PlanInfo:
+    """Diagnostics of the last plan_joint_path call."""
+
+    seed: int
+    planning_time: float
+    simplify_time: float
+    simplify_hit_time_limit: bool
+    raw_waypoints: int
+    waypoints: int
+
+
+# --- helpers --------------------------------------------------------------------------------
+def _as_q(q: ArrayLike, what: str) -> FloatArray:
+    a = np.asarray(q, dtype=np.float64).reshape(-1)
+    if a.shape != (DOF,) or not np.all(np.isfinite(a)):
+        raise PlanningError(PlanningFailure.INVALID_REQUEST,
+                            f"{what} must be 7 finite joint positions, got {q!r}")
+    return a
+
+
+def _check_endpoint(checker: CollisionChecker, q: FloatArray, which: str) -> None:
+    if np.any(q < Q_MIN - 1e-9) or np.any(q > Q_MAX + 1e-9):
+        bad = [f"joint{i + 1}={q[i]:.4f}" for i in range(DOF)
+               if not Q_MIN[i] - 1e-9 <= q[i] <= Q_MAX[i] + 1e-9]
+        reason = (PlanningFailure.START_OUT_OF_LIMITS if which == "start"
+                  else PlanningFailure.GOAL_OUT_OF_LIMITS)
+        raise PlanningError(reason, f"{which} outside the joint limits: {', '.join(bad)}")
+    if not checker.is_valid(q):
+        contacts = tuple(checker.contacts(q))
+        pairs = ", ".join(f"{c.link}/{c.obstacle} ({c.depth * 1e3:.0f} mm)" for c in contacts[:4])
+        reason = (PlanningFailure.START_IN_COLLISION if which == "start"
+                  else PlanningFailure.GOAL_IN_COLLISION)
+        raise PlanningError(reason, f"{which} configuration collides: {pairs}", contacts)
+
+
+@contextmanager
+def _ompl_quiet() -> Iterator[None]:
+    import ompl.util as ou
+
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    try:
+        yield
+    finally:
+        ou.setLogLevel(level)
+
+
+def seed_ompl(rng: np.random.Generator) -> int:
+    """Re-seed OMPL's global seed generator from rng; returns the seed used (> 0)."""
+    import ompl.util as ou
+
+    seed = int(rng.integers(1, 2**31 - 1))
+    with _ompl_quiet():
+        ou.RNG.setSeed(seed)
+    return seed
+
+
+def interpolate_path(path: ArrayLike, resolution: float) -> FloatArray:
+    """Waypoints (n, 7) densified so no joint moves more than `resolution` between states."""
+    p = np.asarray(path, dtype=np.float64)
+    out = [p[:1]]
+    for a, b in itertools.pairwise(p):
+        n = max(1, math.ceil(float(np.max(np.abs(b - a))) / resolution))
+        out.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
+    return np.vstack(out)
+
+
+# --- joint-space planning -------------------------------------------------------------------
+def plan_joint_path(
+    start: ArrayLike,
+    goal: ArrayLike,
+    checker: CollisionChecker,
+    rng: np.random.Generator,
+    options: PlannerOptions | None = None,
+    info: Callable[[PlanInfo], None] | None = None,
+) -> FloatArray:
+    """Collision-free joint path (n, 7) from start to goal (both included exactly).
+
+    If the straight motion is free it is returned as is (`options.try_direct`); otherwise
+    OMPL RRTConnect over the joint-limit box, each motion checked in one vectorised batch at
+    `options.resolution`, then OMPL's simplifySolution. The result is re-checked at half the
+    resolution. `info`, if given, receives PlanInfo. Raises PlanningError.
+    """
+    import ompl.base as ob
+    import ompl.geometric as og
+
+    opt = options or PlannerOptions()
+    q0, q1 = _as_q(start, "start"), _as_q(goal, "goal")
+    _check_endpoint(checker, q0, "start")
+    _check_endpoint(checker, q1, "goal")
+    if opt.try_direct and checker.motion_valid(q0, q1, opt.resolution):
+        if info:
+            info(PlanInfo(0, 0.0, 0.0, False, 2, 2))
+        return np.vstack([q0, q1])
+
+    seed = seed_ompl(rng)
+    space = ob.RealVectorStateSpace(DOF)
+    bounds = ob.RealVectorBounds(DOF)
+    for i in range(DOF):
+        bounds.setLow(i, float(Q_MIN[i]))
+        bounds.setHigh(i, float(Q_MAX[i]))
+    space.setBounds(bounds)
+    ss = og.SimpleSetup(space)
+    si = ss.getSpaceInformation()
+    resolution = opt.resolution
+
+    def to_np(s: object) -> FloatArray:
+        return np.array([s[i] for i in range(DOF)])  # type: ignore[index]
+
+    def state_valid(s: object) -> bool:
+        return checker.is_valid(to_np(s))
+
+    class _BatchMotionValidator(ob.MotionValidator):
+        """Checks a whole straight motion in one vectorised call (end state included)."""
+
+        def checkMotion(self, s1: object, s2: object, *last_valid: object) -> bool:  # noqa: N802
+            a, b = to_np(s1), to_np(s2)
+            n = max(1, math.ceil(float(np.max(np.abs(b - a))) / resolution))
+            pts = a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a)
+            return bool(checker.valid(pts).all())
+
+    ss.setStateValidityChecker(state_valid)
+    validator = _BatchMotionValidator(si)
+    si.setMotionValidator(validator)
+    planner = og.RRTConnect(si)
+    if opt.range > 0:
+        planner.setRange(opt.range)
+    ss.setPlanner(planner)
+    st, gl = space.allocState(), space.allocState()
+    for i in range(DOF):
+        st[i] = float(q0[i])
+        gl[i] = float(q1[i])
+    ss.setStartAndGoalStates(st, gl)
+
+    with _ompl_quiet():
+        t0 = time.perf_counter()
+        status = ss.solve(opt.timeout)
+        t_plan = time.perf_counter() - t0
+        exact = ss.haveExactSolutionPath()
+        if not exact:
+            text = status.asString()
+            if "Timeout" in text or "TIMEOUT" in text.upper() or t_plan >= opt.timeout:
+                raise PlanningError(PlanningFailure.TIMEOUT,
+                                    f"no path within {opt.timeout:.2f} s (OMPL: {text})")
+            raise PlanningError(PlanningFailure.NO_PATH, f"OMPL RRTConnect: {text}")
+        raw = np.array([to_np(s) for s in ss.getSolutionPath().getStates()])
+        t_simp = 0.0
+        path = raw
+        if opt.simplify and opt.simplify_timeout > 0:
+            t0 = time.perf_counter()
+            ss.simplifySolution(opt.simplify_timeout)
+            t_simp = time.perf_counter() - t0
+            path = np.array([to_np(s) for s in ss.getSolutionPath().getStates()])
+    path[0], path[-1] = q0, q1
+    if not checker.path_valid(path, resolution / 2):
+        path = raw.copy()
+        path[0], path[-1] = q0, q1
+        if not checker.path_valid(path, resolution / 2):
+            raise PlanningError(PlanningFailure.NO_PATH,
+                                "the planned path fails the fine-resolution re-check")
+    if info:
+        info(PlanInfo(seed, t_plan, t_simp, t_simp >= opt.simplify_timeout, len(raw), len(path)))
+    return path
+
+
+def plan_to_pose(
+    start: ArrayLike,
+    target: Pose,
+    checker: CollisionChecker,
+    rng: np.random.Generator,
+    options: PlannerOptions | None = None,
+    ik_options: IKOptions | None = None,
+) -> FloatArray:
+    """Joint path (n, 7) from start to a collision-free IK solution of the TCP at target
+    (the one nearest start). Raises PlanningError (NO_IK, GOAL_IN_COLLISION, ...)."""
+    q0 = _as_q(start, "start")
+    goal = solve_goal(target, q0, checker, rng, ik_options)
+    return plan_joint_path(q0, goal, checker, rng, options)
+
+
+def solve_goal(target: Pose, seed: ArrayLike, checker: CollisionChecker,
+               rng: np.random.Generator, ik_options: IKOptions | None = None) -> FloatArray:
+    """Collision-free IK solution (7,) of the TCP at target nearest seed; PlanningError(NO_IK,
+    or GOAL_IN_COLLISION when solutions exist but all collide)."""
+    try:
+        return solve_ik(target, seed, rng, ik_options, accept=checker.is_valid)
+    except IKError as e:
+        if e.reason.value == "rejected":
+            raise PlanningError(PlanningFailure.GOAL_IN_COLLISION,
+                                f"every IK solution for {target} collides ({e})") from e
+        raise PlanningError(PlanningFailure.NO_IK, f"{target}: {e}") from e
+
+
+# --- Cartesian segments ---------------------------------------------------------------------
+def _slerp(q0: FloatArray, q1: FloatArray, s: FloatArray) -> FloatArray:
+    """Quaternions (x, y, z, w) along the shortest arc, (n, 4)."""
+    d = float(np.dot(q0, q1))
+    if d < 0:
+        q1, d = -q1, -d
+    if d > 0.9995:
+        out = q0 + s[:, None] * (q1 - q0)
+    else:
+        th = math.acos(d)
+        out = (np.sin((1 - s) * th)[:, None] * q0 + np.sin(s * th)[:, None] * q1) / math.sin(th)
+    return out / np.linalg.norm(out, axis=1, keepdims=True)
+
+
+def plan_cartesian(
+    start: ArrayLike,
+    target: Pose,
+    checker: CollisionChecker,
+    rng: np.random.Generator,
+    step: float = 0.005,
+    angle_step: float = math.radians(2.0),
+    max_joint_step: float = 0.15,
+    resolution: float = math.radians(1.0),
+) -> FloatArray:
+    """Joint waypoints (n, 7) moving the TCP on a straight line (slerped orientation) from its
+    pose at start to target, one IK per `step` metres (or `angle_step`) seeded with the
+    previous solution (no random restarts, so the arm keeps its branch).
+
+    Raises PlanningError: NO_IK (a waypoint is unreachable), CARTESIAN_DISCONTINUITY (a joint
+    moves more than `max_joint_step` rad between waypoints: a branch flip or singularity),
+    CARTESIAN_COLLISION (the joint-space polyline collides at `resolution`).
+    """
+    q0 = _as_q(start, "start")
+    _check_endpoint(checker, q0, "start")
+    t0 = fk(q0)
+    t1 = target.matrix()
+    p0, p1 = t0[:3, 3], t1[:3, 3]
+    r0, r1 = np.array(matrix_to_quat(t0[:3, :3])), np.array(target.orientation, dtype=float)
+    r1 /= np.linalg.norm(r1)
+    angle = 2 * math.acos(min(1.0, abs(float(np.dot(r0, r1)))))
+    n = max(1, math.ceil(max(float(np.linalg.norm(p1 - p0)) / step, angle / angle_step)))
+    s = np.linspace(0.0, 1.0, n + 1)
+    quats = _slerp(r0, r1, s)
+    ik_opt = IKOptions(n_seeds=0, max_iterations=60)
+    out = [q0]
+    q = q0
+    for k in range(1, n + 1):
+        tk = np.eye(4)
+        tk[:3, :3] = quat_to_matrix(tuple(quats[k]))
+        tk[:3, 3] = p0 + s[k] * (p1 - p0)
+        try:
+            qk = solve_ik(tk, q, rng, ik_opt)
+        except IKError as e:
+            raise PlanningError(PlanningFailure.NO_IK,
+                                f"Cartesian waypoint {k}/{n} at {tk[:3, 3].round(4)}: {e}") from e
+        jump = float(np.max(np.abs(qk - q)))
+        if jump > max_joint_step:
+            raise PlanningError(PlanningFailure.CARTESIAN_DISCONTINUITY,
+                                f"joint jump of {jump:.3f} rad at waypoint {k}/{n} "
+                                f"(limit {max_joint_step} rad)")
+        out.append(qk)
+        q = qk
+    path = np.vstack(out)
+    dense = interpolate_path(path, resolution)
+    ok = checker.valid(dense)
+    if not ok.all():
+        bad = dense[int(np.argmin(ok))]
+        contacts = tuple(checker.contacts(bad))
+        pairs = ", ".join(f"{c.link}/{c.obstacle}" for c in contacts[:4])
+        raise PlanningError(PlanningFailure.CARTESIAN_COLLISION,
+                            f"straight line to {target.position} collides: {pairs}", contacts)
+    return path
+
+
+# --- time parameterisation ------------------------------------------------------------------
+def _split_at_corners(path: FloatArray, corner_angle: float) -> list[FloatArray]:
+    d = np.diff(path, axis=0)
+    keep = np.linalg.norm(d, axis=1) > 1e-12
+    p = np.vstack([path[:1], path[1:][keep]])
+    if len(p) < 2:
+        return []
+    u = np.diff(p, axis=0)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    cos = np.clip(np.sum(u[:-1] * u[1:], axis=1), -1.0, 1.0)
+    cuts = np.flatnonzero(np.arccos(cos) > corner_angle) + 1  # vertex indices in p
+    bounds = [0, *cuts.tolist(), len(p) - 1]
+    return [p[a:b + 1] for a, b in itertools.pairwise(bounds)]
+
+
+def _retime_piece(piece: FloatArray, lim: Limits, scale: float,
+                  hz: float) -> tuple[FloatArray, FloatArray]:
+    """Positions and velocities at k/hz, k = 0..K, rest to rest along a polyline piece."""
+    seg = np.diff(piece, axis=0)
+    lengths = np.linalg.norm(seg, axis=1)
+    u = seg / lengths[:, None]
+    s_knots = np.concatenate([[0.0], np.cumsum(lengths)])
+    total = float(s_knots[-1])
+    g = np.max(np.abs(u), axis=0)  # max |dq_j/ds| over the piece
+    g = np.where(g < 1e-12, 1e-12, g)
+    otg = Ruckig(1, 1.0 / hz)
+    inp = InputParameter(1)
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
+    inp.target_position, inp.target_velocity, inp.target_acceleration = [total], [0.0], [0.0]
+    inp.max_velocity = [scale * float(np.min(lim.velocity / g))]
+    inp.max_acceleration = [scale * float(np.min(lim.acceleration / g))]
+    inp.max_jerk = [scale * float(np.min(lim.jerk / g))]
+    inp.duration_discretization = DurationDiscretization.Discrete
+    traj = Trajectory(1)
+    res = otg.calculate(inp, traj)
+    if res not in (Result.Working, Result.Finished):
+        raise PlanningError(PlanningFailure.TIME_PARAMETERIZATION, f"ruckig: {res}")
+    k = max(1, round(traj.duration * hz))
+    t = np.arange(k + 1) / hz
+    sv = np.array([traj.at_time(float(ti))[:2] for ti in t])[:, :, 0]  # (K+1, 2): s, ds/dt
+    s, ds = np.clip(sv[:, 0], 0.0, total), sv[:, 1]
+    s[-1], ds[-1], ds[0] = total, 0.0, 0.0
+    i = np.clip(np.searchsorted(s_knots, s, side="right") - 1, 0, len(seg) - 1)
+    q = piece[i] + (s - s_knots[i])[:, None] * u[i]
+    q[0], q[-1] = piece[0], piece[-1]
+    return q, u[i] * ds[:, None]
+
+
+def time_parameterize(
+    path: ArrayLike,
+    limits: Limits | None = None,
+    hz: float = SAMPLE_HZ,
+    corner_angle: float = math.radians(10.0),
+    max_retries: int = 8,
+) -> JointTrajectory:
+    """Time-parameterise a joint path (n, 7) with ruckig, sampled at `hz` (default 120 Hz).
+
+    Path scaling (see the module docstring): rest-to-rest pieces between corners, each a
+    1-DOF jerk-limited ruckig profile of the arc length along the piece. Returns a
+    JointTrajectory over ARM_JOINTS with times k/hz, positions and velocities, starting and
+    ending at rest exactly at the path's first and last waypoints. Finite-difference
+    velocities and accelerations of the samples respect `limits` (checked; the limits are
+    scaled down and the piece retimed otherwise). Raises PlanningError(TIME_PARAMETERIZATION).
+    """
+    lim = limits or Limits()
+    p = np.asarray(path, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != DOF or len(p) == 0 or not np.all(np.isfinite(p)):
+        raise PlanningError(PlanningFailure.INVALID_REQUEST,
+                            f"path must be (n, 7) finite, got shape {p.shape}")
+    pieces = _split_at_corners(p, corner_angle)
+    qs, vs = [p[:1]], [np.zeros((1, DOF))]
+    for piece in pieces:
+        scale = 1.0
+        for _ in range(max_retries + 1):
+            q, v = _retime_piece(piece, lim, scale, hz)
+            fv = np.diff(q, axis=0) * hz
+            fa = np.diff(np.vstack([np.zeros(DOF), fv, np.zeros(DOF)]), axis=0) * hz
+            over = max(float(np.max(np.abs(fv) / lim.velocity)),
+                       float(np.max(np.abs(fa) / lim.acceleration)))
+            if over <= 1.0 + 1e-9:
+                break
+            scale *= min(0.9, 0.98 / over)
+        else:
+            raise PlanningError(PlanningFailure.TIME_PARAMETERIZATION,
+                                f"limits exceeded by {over:.2f}x after {max_retries} retries")
+        qs.append(q[1:])
+        vs.append(v[1:])
+    positions = np.vstack(qs)
+    velocities = np.vstack(vs)
+    if len(positions) == 1:  # a path that does not move: one point at t = 0
+        return JointTrajectory(ARM_JOINTS, np.zeros(1), positions, velocities)
+    times = np.arange(len(positions)) / hz
+    return JointTrajectory(ARM_JOINTS, times, positions, velocities)
+
+
+def cartesian_deviation(traj: JointTrajectory, a: ArrayLike, b: ArrayLike) -> float:
+    """Largest distance (m) of the TCP at the trajectory samples from the segment a-b."""
+    pa, pb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    p = fk(traj.positions)[:, :3, 3]
+    d = pb - pa
+    t = np.clip((p - pa) @ d / max(float(d @ d), 1e-12), 0.0, 1.0)
+    return float(np.max(np.linalg.norm(p - (pa + t[:, None] * d), axis=1)))
+
+
+__all__ = [
+    "SAMPLE_HZ",
+    "Limits",
+    "PlanInfo",
+    "PlannerOptions",
+    "PlanningError",
+    "PlanningFailure",
+    "cartesian_deviation",
+    "interpolate_path",
+    "plan_cartesian",
+    "plan_joint_path",
+    "plan_to_pose",
+    "seed_ompl",
+    "solve_goal",
+    "time_parameterize",
+]

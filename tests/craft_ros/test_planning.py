@@ -1,0 +1,254 @@
+"""Planning: RRTConnect around obstacles, Cartesian lines, ruckig retiming, failure reasons."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from craft_ros import kinematics as kin
+from craft_ros.collision import (
+    Box,
+    CollisionChecker,
+    PlanningScene,
+    fingers_may_touch,
+)
+from craft_ros.errors import CraftError
+from craft_ros.geometry import Pose, quat_from_euler
+from craft_ros.planning import (
+    SAMPLE_HZ,
+    Limits,
+    PlanInfo,
+    PlannerOptions,
+    PlanningError,
+    PlanningFailure,
+    cartesian_deviation,
+    interpolate_path,
+    plan_cartesian,
+    plan_joint_path,
+    plan_to_pose,
+    solve_goal,
+    time_parameterize,
+)
+from craft_ros.scene import HOME_Q
+from craft_ros.trajectory import JointTrajectory
+from msgs_py.contract import ARM_JOINTS
+
+DOWN = quat_from_euler(math.pi, 0.0, 0.0)
+HOME = np.array(HOME_Q)
+FINE = math.radians(0.25)
+WALL_SCENE = PlanningScene((Box.on_table("wall", (0.4, 0.04, 0.35), 0.45, 0.0),
+                            Box.on_table("mug", (0.08, 0.08, 0.1), 0.6, 0.3)))
+
+
+@pytest.fixture(scope="module")
+def wall() -> tuple[CollisionChecker, np.ndarray, np.ndarray]:
+    """A wall between a start left of it and a goal right of it."""
+    checker = CollisionChecker(WALL_SCENE, margin=0.01)
+    rng = np.random.default_rng(0)
+    start = solve_goal(Pose((0.45, 0.25, 0.15), DOWN), HOME, checker, rng)
+    goal = solve_goal(Pose((0.45, -0.25, 0.15), DOWN), HOME, checker, rng)
+    assert not checker.motion_valid(start, goal, FINE)  # the straight motion is blocked
+    return checker, start, goal
+
+
+def finite_differences(traj: JointTrajectory) -> tuple[np.ndarray, np.ndarray]:
+    """Velocities and accelerations of the samples, at rest before and after."""
+    hz = SAMPLE_HZ
+    v = np.diff(traj.positions, axis=0) * hz
+    a = np.diff(np.vstack([np.zeros(7), v, np.zeros(7)]), axis=0) * hz
+    return v, a
+
+
+def assert_within_limits(traj: JointTrajectory, limits: Limits) -> None:
+    v, a = finite_differences(traj)
+    assert np.all(np.abs(v) <= limits.velocity * (1 + 1e-6))
+    assert np.all(np.abs(a) <= limits.acceleration * (1 + 1e-6))
+
+
+def test_plan_around_an_obstacle(wall):
+    checker, start, goal = wall
+    infos: list[PlanInfo] = []
+    path = plan_joint_path(start, goal, checker, np.random.default_rng(1), info=infos.append)
+    np.testing.assert_array_equal(path[0], start)
+    np.testing.assert_array_equal(path[-1], goal)
+    assert len(path) >= 3
+    assert checker.valid(interpolate_path(path, FINE)).all()
+    assert infos[0].seed > 0
+    assert not infos[0].simplify_hit_time_limit
+
+
+def test_trajectory_respects_limits_and_rests_at_the_ends(wall):
+    checker, start, goal = wall
+    path = plan_joint_path(start, goal, checker, np.random.default_rng(1))
+    traj = time_parameterize(path)
+    assert traj.joint_names == ARM_JOINTS
+    np.testing.assert_allclose(np.diff(traj.times), 1 / SAMPLE_HZ, atol=1e-12)
+    assert traj.times[0] == 0.0
+    np.testing.assert_array_equal(traj.positions[0], start)
+    np.testing.assert_array_equal(traj.positions[-1], goal)
+    assert traj.velocities is not None
+    np.testing.assert_array_equal(traj.velocities[0], np.zeros(7))
+    np.testing.assert_array_equal(traj.velocities[-1], np.zeros(7))
+    assert_within_limits(traj, Limits())
+    # The samples stay on the checked path.
+    assert checker.valid(traj.positions).all()
+    # Reported velocities agree with the motion.
+    v, _ = finite_differences(traj)
+    mid = 0.5 * (traj.velocities[1:] + traj.velocities[:-1])
+    assert np.max(np.abs(mid - v)) < 0.05 * float(np.max(kin.V_MAX))
+
+
+def test_same_seed_gives_the_same_trajectory(wall):
+    checker, start, goal = wall
+    a = plan_joint_path(start, goal, checker, np.random.default_rng(7))
+    plan_joint_path(start, goal, checker, np.random.default_rng(8))  # unrelated plan in between
+    b = plan_joint_path(start, goal, checker, np.random.default_rng(7))
+    np.testing.assert_array_equal(a, b)
+    ta, tb = time_parameterize(a), time_parameterize(b)
+    np.testing.assert_array_equal(ta.times, tb.times)
+    np.testing.assert_array_equal(ta.positions, tb.positions)
+
+
+def test_free_straight_motion_needs_no_sampling():
+    checker = CollisionChecker(PlanningScene())
+    goal = HOME + np.array([0.3, 0.1, 0.0, -0.1, 0.0, 0.1, 0.0])
+    path = plan_joint_path(HOME, goal, checker, np.random.default_rng(0))
+    np.testing.assert_array_equal(path, np.stack([HOME, goal]))
+
+
+def test_plan_to_pose_reaches_the_pose(wall):
+    checker, start, _ = wall
+    target = Pose((0.5, -0.2, 0.2), DOWN)
+    path = plan_to_pose(start, target, checker, np.random.default_rng(2))
+    pos, ang = kin.pose_error(path[-1], target)
+    assert pos <= 1e-3
+    assert ang <= math.radians(0.5)
+    assert checker.valid(interpolate_path(path, FINE)).all()
+
+
+def test_cartesian_line_stays_on_the_line():
+    scene = PlanningScene((Box.on_table("target", (0.06, 0.06, 0.06), 0.5, 0.1),))
+    checker = CollisionChecker(scene, margin=0.01, allowed=fingers_may_touch("target"))
+    rng = np.random.default_rng(3)
+    above, grasp = (0.5, 0.1, 0.2), (0.5, 0.1, 0.045)
+    pre = solve_goal(Pose(above, DOWN), HOME, checker, rng)
+    path = plan_cartesian(pre, Pose(grasp, DOWN), checker, rng)
+    traj = time_parameterize(path)
+    assert cartesian_deviation(traj, above, grasp) < 0.005
+    _, ang = kin.pose_error(traj.positions, Pose(above, DOWN))
+    assert float(np.max(ang)) < math.radians(1.0)
+    pos, _ = kin.pose_error(traj.positions[-1], Pose(grasp, DOWN))
+    assert pos <= 1e-3
+    assert_within_limits(traj, Limits())
+    # Without the allowed contact the fingers touch the (wide) target at the grasp.
+    strict = CollisionChecker(scene, margin=0.01)
+    with pytest.raises(PlanningError, match="cartesian_collision") as info:
+        plan_cartesian(pre, Pose(grasp, DOWN), strict, rng)
+    assert info.value.reason is PlanningFailure.CARTESIAN_COLLISION
+    assert {c.obstacle for c in info.value.contacts} == {"target"}
+
+
+def test_cartesian_discontinuity_is_reported():
+    checker = CollisionChecker(PlanningScene())
+    rng = np.random.default_rng(4)
+    with pytest.raises(PlanningError, match="cartesian_discontinuity") as info:
+        plan_cartesian(HOME, Pose((0.42, 0.0, 0.3), DOWN), checker, rng, max_joint_step=1e-4)
+    assert info.value.reason is PlanningFailure.CARTESIAN_DISCONTINUITY
+
+
+def test_cartesian_unreachable_waypoint_is_no_ik():
+    checker = CollisionChecker(PlanningScene())
+    with pytest.raises(PlanningError, match="no_ik") as info:
+        plan_cartesian(HOME, Pose((1.4, 0.0, 0.3), DOWN), checker, np.random.default_rng(5))
+    assert info.value.reason is PlanningFailure.NO_IK
+
+
+def test_unreachable_pose_is_no_ik(wall):
+    checker, start, _ = wall
+    with pytest.raises(PlanningError, match="no_ik") as info:
+        plan_to_pose(start, Pose((1.5, 0.0, 0.3), DOWN), checker, np.random.default_rng(6))
+    assert info.value.reason is PlanningFailure.NO_IK
+    assert isinstance(info.value, CraftError)
+
+
+def test_pose_inside_an_obstacle_is_goal_in_collision(wall):
+    checker, start, _ = wall
+    with pytest.raises(PlanningError, match="goal_in_collision") as info:
+        plan_to_pose(start, Pose((0.45, 0.0, 0.2), DOWN), checker, np.random.default_rng(7),
+                     ik_options=kin.IKOptions(n_seeds=4, max_reseeds=4))
+    assert info.value.reason is PlanningFailure.GOAL_IN_COLLISION
+
+
+def test_colliding_goal_configuration(wall):
+    checker, start, _ = wall
+    # Fingertips in the middle of the mug (IK without the collision filter).
+    bad = kin.solve_ik(Pose((0.6, 0.3, 0.05), DOWN), HOME, np.random.default_rng(8))
+    with pytest.raises(PlanningError, match="goal_in_collision") as info:
+        plan_joint_path(start, bad, checker, np.random.default_rng(8))
+    assert info.value.reason is PlanningFailure.GOAL_IN_COLLISION
+    assert "mug" in {c.obstacle for c in info.value.contacts}
+
+
+def test_colliding_start_and_limits_are_reported(wall):
+    checker, start, goal = wall
+    with pytest.raises(PlanningError, match="start_in_collision") as info:
+        plan_joint_path(goal, start, CollisionChecker(PlanningScene(table_height=0.3)),
+                        np.random.default_rng(9))
+    assert info.value.reason is PlanningFailure.START_IN_COLLISION
+    out = goal.copy()
+    out[3] = 0.2
+    with pytest.raises(PlanningError, match="goal_out_of_limits") as info:
+        plan_joint_path(start, out, checker, np.random.default_rng(9))
+    assert info.value.reason is PlanningFailure.GOAL_OUT_OF_LIMITS
+    with pytest.raises(PlanningError, match="invalid_request") as info:
+        plan_joint_path(start, goal[:6], checker, np.random.default_rng(9))
+    assert info.value.reason is PlanningFailure.INVALID_REQUEST
+
+
+class IsolatedGoal(CollisionChecker):
+    """Every configuration in a shell around the goal is invalid: no path can reach it."""
+
+    def __init__(self, goal: np.ndarray) -> None:
+        super().__init__(PlanningScene())
+        self.goal = goal
+
+    def valid(self, q):
+        qa = np.atleast_2d(np.asarray(q, dtype=np.float64))
+        d = np.max(np.abs(qa - self.goal), axis=1)
+        return super().valid(qa) & ~((d > 0.05) & (d < 0.5))
+
+
+def test_unreachable_goal_times_out():
+    goal = HOME + np.array([1.0, 0.3, 0.0, 0.3, 0.0, -0.3, 0.0])
+    checker = IsolatedGoal(goal)
+    assert checker.is_valid(goal)
+    with pytest.raises(PlanningError, match="timeout") as info:
+        plan_joint_path(HOME, goal, checker, np.random.default_rng(10),
+                        PlannerOptions(timeout=0.3))
+    assert info.value.reason is PlanningFailure.TIMEOUT
+
+
+def test_scaled_limits_are_respected_and_slower():
+    path = np.stack([HOME, HOME + 0.5, HOME + np.array([0.8, 0.2, 0.5, 0.3, 0.5, 0.5, 0.1])])
+    full = time_parameterize(path)
+    slow_limits = Limits().scaled(0.3, 0.2, 0.1)
+    slow = time_parameterize(path, slow_limits)
+    assert slow.duration > 2 * full.duration
+    assert_within_limits(slow, slow_limits)
+    assert_within_limits(full, Limits())
+    # Straight pieces stay straight: every sample of the first piece lies on the segment.
+    first = slow.positions[: int(np.argmax(np.all(slow.positions == HOME + 0.5, axis=1))) + 1]
+    off = first - HOME
+    np.testing.assert_allclose(off, off[:, :1] * np.ones((1, 7)), atol=1e-12)
+    with pytest.raises(ValueError, match="scaling"):
+        Limits().scaled(0.0)
+
+
+def test_degenerate_paths():
+    still = time_parameterize(np.stack([HOME, HOME]))
+    assert still.duration == 0.0
+    assert len(still.times) == 1
+    with pytest.raises(PlanningError, match="invalid_request"):
+        time_parameterize(np.zeros((3, 6)))
