@@ -51,6 +51,28 @@ class CatalogObject:
         """Human name as used in instructions, e.g. "red cube"."""
         return f"{self.colour} {self.noun}"
 
+    def bounds(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """Axis-aligned bounds (min, max) of the collision shape in the body frame, metres.
+
+        Cylinders and capsules have their axis along body z (capsules then rest lying down).
+        Mesh bounds are measured from PyBullet's collision shapes (a test keeps them honest).
+        """
+        sx, sy, sz = self.size
+        if self.shape is Shape.BOX:
+            h = (sx / 2, sy / 2, sz / 2)
+        elif self.shape is Shape.CYLINDER:
+            h = (sx, sx, sy / 2)
+        elif self.shape is Shape.SPHERE:
+            h = (sx, sx, sx)
+        elif self.shape is Shape.CAPSULE:
+            h = (sx, sx, sy / 2 + sx)
+        else:
+            try:
+                return MESH_BOUNDS[self.mesh]
+            except KeyError:
+                raise ConfigError(f"{self.name}: no measured bounds for mesh {self.mesh}") from None
+        return (-h[0], -h[1], -h[2]), h
+
     @property
     def model_key(self) -> str:
         """Everything that defines the geometry, for caches keyed by the model."""
@@ -70,6 +92,16 @@ CYAN = (0.10, 0.80, 0.85, 1.0)
 WHITE = (0.92, 0.92, 0.92, 1.0)
 BLACK = (0.08, 0.08, 0.08, 1.0)
 GREY = (0.50, 0.50, 0.52, 1.0)
+
+# Body-frame bounds of the scaled meshes as PyBullet builds them (see CatalogObject.bounds).
+MESH_BOUNDS: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
+    "duck_vhacd.obj": ((-0.0310, 0.0008, -0.0183), (0.0226, 0.0512, 0.0205)),
+    "lego/lego.obj": ((-0.0020, -0.0020, -0.0401), (0.0400, 0.0296, 0.0020)),
+    "random_urdfs/000/000.obj": ((-0.0203, -0.0278, -0.0083), (0.0198, 0.0243, 0.0084)),
+    "random_urdfs/040/040.obj": ((-0.0207, -0.0249, -0.0206), (0.0206, 0.0163, 0.0204)),
+    "random_urdfs/050/050.obj": ((-0.0201, -0.0154, -0.0210), (0.0202, 0.0254, 0.0192)),
+    "teddy2_VHACD_CHs.obj": ((0.0174, 0.0107, -0.0014), (0.0708, 0.0753, 0.0434)),
+}
 
 _S, _N = ObjectSet.SEEN, ObjectSet.NOVEL
 _B, _C, _SP, _CA, _M = Shape.BOX, Shape.CYLINDER, Shape.SPHERE, Shape.CAPSULE, Shape.MESH

@@ -147,6 +147,18 @@ RECORDER_PROGRESS = Topic("/craft/recorder/progress", "rosgraph_msgs/msg/Clock",
                           "sim never runs more than recorder_lead_s ahead of it", record=False)
 
 
+MOTION_REQUEST = Topic("/craft/motion/request", "std_msgs/msg/String", EVENT_QOS,
+                       Provider.CRAFT, "planner goal: JSON MotionRequest (free or linear move "
+                       "of the TCP to a pose)")
+MOTION_STATUS = Topic("/craft/motion/status", "std_msgs/msg/String", EVENT_QOS, Provider.CRAFT,
+                      "planner result: JSON MotionStatus (accepted, succeeded, failed + reason)")
+GRASP_REQUEST = Topic("/craft/grasp/request", "std_msgs/msg/String", EVENT_QOS,
+                      Provider.CRAFT, "grasp executor goal: JSON GraspRequest (g_app to g, "
+                      "close, lift)")
+GRASP_STATUS = Topic("/craft/grasp/status", "std_msgs/msg/String", EVENT_QOS, Provider.CRAFT,
+                     "grasp executor result: JSON GraspStatus")
+
+
 def camera_topics(camera: str) -> tuple[Topic, ...]:
     """The four topics of one RGB-D camera."""
     frame = optical_frame(camera)
@@ -177,6 +189,10 @@ TOPICS: tuple[Topic, ...] = (
     INSTRUCTION,
     STAGE,
     EPISODE,
+    MOTION_REQUEST,
+    MOTION_STATUS,
+    GRASP_REQUEST,
+    GRASP_STATUS,
     RECORDER_STATUS,
     RECORDER_PROGRESS,
     SIM_SCENE,
@@ -201,7 +217,11 @@ SIM_RESET = Service("/sim/reset", "std_srvs/srv/Trigger",
                     "(set them with the standard parameter service first); "
                     "the response message is the scene JSON")
 
-SERVICES: tuple[Service, ...] = (SIM_RESET,)
+SIM_PAUSE = Service("/sim/pause", "std_srvs/srv/SetBool",
+                    "hold physics (true) or resume it (false); the task side pauses the sim "
+                    "while it plans so that bags hold no idle frames and timelines repeat")
+
+SERVICES: tuple[Service, ...] = (SIM_RESET, SIM_PAUSE)
 
 
 def contract_markdown() -> str:

@@ -20,7 +20,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
-from std_srvs.srv import Trigger
+from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -116,6 +116,8 @@ class SimNode(Node):
         if cfg.recorder_lead_s > 0:
             subscription(self, c.RECORDER_PROGRESS, self.on_recorder_progress)
         self.create_service(Trigger, c.SIM_RESET.name, self.on_reset)
+        self.create_service(SetBool, c.SIM_PAUSE.name, self.on_pause)
+        self.paused = False
         self.add_on_set_parameters_callback(self.on_parameters)
         self.reset_world(cfg.seed, cfg.split)
         cams = (f"{cfg.image_width}x{cfg.image_height} @ {cfg.camera_hz} Hz"
@@ -150,6 +152,12 @@ class SimNode(Node):
             return response
         response.success = True
         response.message = json.dumps(scene)
+        return response
+
+    def on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        self.paused = bool(request.data)
+        response.success = True
+        response.message = f"{'paused' if self.paused else 'running'} at {self.now_ns} ns"
         return response
 
     def on_trajectory(self, msg: JointTrajectoryMsg) -> None:
@@ -264,6 +272,10 @@ class SimNode(Node):
         wall0, sim0 = time.monotonic(), self.now_ns
         while rclpy.ok():
             try:
+                if self.paused:
+                    executor.spin_once(timeout_sec=0.01)
+                    wall0, sim0 = time.monotonic(), self.now_ns  # pacing restarts on resume
+                    continue
                 executor.spin_once(timeout_sec=0.0)
                 self.wait_for_recorder(executor)
                 self.step_once()

@@ -21,6 +21,7 @@ from craft_ros.catalog import CatalogObject, get_object
 from craft_ros.errors import ConfigError, CraftError
 from craft_ros.geometry import Pose, look_at
 from craft_ros.scene import Scene
+from craft_ros.workspace import TABLE_CENTRE, TABLE_SIZE, TRAY
 from msgs_py.contract import ARM_JOINTS, FINGER_JOINTS, GRIPPER_OPEN_WIDTH
 from sim_bridge.shapes import create_object_shape
 
@@ -29,11 +30,6 @@ class SimError(CraftError):
     """The simulator failed or was asked something impossible."""
 
 
-TABLE_SIZE = (1.1, 1.3, 0.05)  # x, y, thickness; the top is at z = 0
-TABLE_CENTRE = (0.45, 0.0)
-TRAY_CENTRE = (0.30, -0.45)  # robot base frame; inside the Panda's reach
-TRAY_INNER = 0.20  # m, square
-TRAY_WALL = (0.01, 0.05)  # thickness, height
 HAND_LINK = "panda_hand"
 TCP_LINK = "panda_grasptarget"
 FINGER_FORCE = 40.0  # N per finger
@@ -134,20 +130,16 @@ class SimWorld:
         self._box("floor", (3, 3, 0.01), (0, 0, -0.76), (0.4, 0.4, 0.4, 1))
         self._box("backdrop", (0.01, 3, 1.5), (-0.9, 0, 0.0), (0.85, 0.87, 0.9, 1))
         # The tray: a floor plate and four walls in one static body.
-        c, (tx, ty) = self.client, TRAY_CENTRE
-        w, h, half = TRAY_WALL[0], TRAY_WALL[1], TRAY_INNER / 2
-        parts: list[tuple[tuple[float, float, float], tuple[float, float, float]]] = [
-            ((half + w, half + w, 0.003), (0.0, 0.0, 0.003))]
-        walls = ((half + w / 2, 0, w / 2, half + w), (-half - w / 2, 0, w / 2, half + w),
-                 (0, half + w / 2, half, w / 2), (0, -half - w / 2, half, w / 2))
-        for dx, dy, ex, ey in walls:
-            parts.append(((ex, ey, h / 2), (dx, dy, h / 2)))
-        col = c.createCollisionShapeArray([pb.GEOM_BOX] * 5, halfExtents=[p[0] for p in parts],
-                                          collisionFramePositions=[p[1] for p in parts])
-        vis = c.createVisualShapeArray([pb.GEOM_BOX] * 5, halfExtents=[p[0] for p in parts],
-                                       visualFramePositions=[p[1] for p in parts],
-                                       rgbaColors=[(0.2, 0.2, 0.25, 1)] * 5)
-        self.bodies["tray"] = int(c.createMultiBody(0, col, vis, basePosition=(tx, ty, 0.0)))
+        c = self.client
+        parts = TRAY.walls()
+        col = c.createCollisionShapeArray(
+            [pb.GEOM_BOX] * len(parts), halfExtents=[p[1] for p in parts],
+            collisionFramePositions=[p[2].position for p in parts])
+        vis = c.createVisualShapeArray(
+            [pb.GEOM_BOX] * len(parts), halfExtents=[p[1] for p in parts],
+            visualFramePositions=[p[2].position for p in parts],
+            rgbaColors=[(0.2, 0.2, 0.25, 1)] * len(parts))
+        self.bodies["tray"] = int(c.createMultiBody(0, col, vis))
 
     def _build_robot(self) -> None:
         c = self.client

@@ -175,3 +175,25 @@ def test_cli_rejects_a_plot_that_is_not_png(tmp_path: Path,
                              "--plot", str(tmp_path / "x.jpg")])
     assert done.value.code == 2
     assert ".png" in capsys.readouterr().err
+
+
+def test_catalog_bounds_match_pybullet_collision_shapes():
+    """CatalogObject.bounds (used by planners without PyBullet) equals PyBullet's AABB."""
+    import pybullet as pb
+    from pybullet_utils.bullet_client import BulletClient
+
+    from craft_ros.catalog import CATALOG
+    from sim_bridge.shapes import create_object_shape
+
+    client = BulletClient(pb.DIRECT)
+    try:
+        for obj in CATALOG:
+            shape = create_object_shape(client, obj, visual=False)
+            body = client.createMultiBody(0.1, shape.collision, -1)
+            lo, hi = client.getAABB(body)
+            want_lo, want_hi = obj.bounds()
+            # PyBullet pads AABBs by its collision margin (~1 mm on primitives).
+            assert np.allclose(lo, want_lo, atol=2.5e-3), (obj.name, lo, want_lo)
+            assert np.allclose(hi, want_hi, atol=2.5e-3), (obj.name, hi, want_hi)
+    finally:
+        client.disconnect()
