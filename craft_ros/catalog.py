@@ -97,7 +97,7 @@ GREY = (0.50, 0.50, 0.52, 1.0)
 MESH_BOUNDS: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
     "duck_vhacd.obj": ((-0.0310, 0.0008, -0.0183), (0.0226, 0.0512, 0.0205)),
     "lego/lego.obj": ((-0.0020, -0.0020, -0.0401), (0.0400, 0.0296, 0.0020)),
-    "random_urdfs/000/000.obj": ((-0.0203, -0.0278, -0.0083), (0.0198, 0.0243, 0.0084)),
+    "random_urdfs/100/100.obj": ((-0.0206, -0.0171, -0.0203), (0.0206, 0.0237, 0.0205)),
     "random_urdfs/040/040.obj": ((-0.0207, -0.0249, -0.0206), (0.0206, 0.0163, 0.0204)),
     "random_urdfs/050/050.obj": ((-0.0201, -0.0154, -0.0210), (0.0202, 0.0254, 0.0192)),
     "teddy2_VHACD_CHs.obj": ((0.0174, 0.0107, -0.0014), (0.0708, 0.0753, 0.0434)),
@@ -123,7 +123,7 @@ CATALOG: tuple[CatalogObject, ...] = (
     CatalogObject("white_lego", "lego brick", "white", WHITE, _M, (0.12, 0.12, 0.12),
                   mesh="lego/lego.obj"),
     CatalogObject("green_rock", "rock", "green", GREEN, _M, (0.006, 0.006, 0.006),
-                  mesh="random_urdfs/000/000.obj"),
+                  mesh="random_urdfs/100/100.obj"),
     CatalogObject("blue_gem", "gem", "blue", BLUE, _M, (0.006, 0.006, 0.006),
                   mesh="random_urdfs/040/040.obj"),
     # novel

@@ -69,8 +69,11 @@ class MotionRequest:
     gripper_width: float = 0.08  # opening assumed by the collision model
     speed: float = 1.0  # fraction of the Panda's velocity/acceleration limits
     attached: str = ""  # name of a held object (moves with the hand)
+    joint_goal: tuple[float, ...] = ()  # a known IK solution of target, used as the goal
 
     def __post_init__(self) -> None:
+        if self.joint_goal and len(self.joint_goal) != 7:
+            raise MotionMessageError(f"joint_goal needs 7 values, got {len(self.joint_goal)}")
         if not self.request_id:
             raise MotionMessageError("request_id is empty")
         if not 0 < self.speed <= 1:
@@ -82,7 +85,8 @@ class MotionRequest:
                            "target": pose_dict(self.target),
                            "allow_contact": list(self.allow_contact),
                            "gripper_width": self.gripper_width, "speed": self.speed,
-                           "attached": self.attached}, sort_keys=True)
+                           "attached": self.attached, "joint_goal": list(self.joint_goal)},
+                          sort_keys=True)
 
     @staticmethod
     def from_json(text: str) -> MotionRequest:
@@ -92,7 +96,8 @@ class MotionRequest:
             return MotionRequest(str(d["request_id"]), MotionKind(d["kind"]), _pose(d["target"]),
                                  tuple(str(x) for x in d.get("allow_contact", ())),
                                  float(d.get("gripper_width", 0.08)), float(d.get("speed", 1.0)),
-                                 str(d.get("attached", "")))
+                                 str(d.get("attached", "")),
+                                 tuple(float(v) for v in d.get("joint_goal", ())))
         except KeyError as e:
             raise MotionMessageError(f"motion request lacks {e.args[0]!r}") from None
         except ValueError as e:

@@ -20,6 +20,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 from craft_ros.catalog import CatalogObject
 from craft_ros.grasps import GraspError, fibonacci_approaches
+from sim_bridge import quiet_stdout
 from sim_bridge.shapes import create_object_shape
 
 _BATCH = 8192  # rays per rayTestBatch call (PyBullet allows up to 16384)
@@ -100,7 +101,8 @@ def sample_surface(obj: CatalogObject, rng: np.random.Generator, spacing: float 
         raise SurfaceError(f"spacing {spacing} out of range [0.0002, 0.02] m")
     if views < 6 or oversample < 1.0:
         raise SurfaceError(f"need views >= 6 and oversample >= 1, got {views}, {oversample}")
-    client = BulletClient(connection_mode=pb.DIRECT)
+    with quiet_stdout():
+        client = BulletClient(connection_mode=pb.DIRECT)
     try:
         try:
             shape = create_object_shape(client, obj, visual=False)

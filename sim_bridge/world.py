@@ -23,6 +23,7 @@ from craft_ros.geometry import Pose, look_at
 from craft_ros.scene import Scene
 from craft_ros.workspace import TABLE_CENTRE, TABLE_SIZE, TRAY
 from msgs_py.contract import ARM_JOINTS, FINGER_JOINTS, GRIPPER_OPEN_WIDTH
+from sim_bridge import quiet_stdout
 from sim_bridge.shapes import create_object_shape
 
 
@@ -98,7 +99,8 @@ class SimWorld:
         self.shadows = shadows
         self.rng = rng
         self.physics_hz = physics_hz
-        self.client = BulletClient(connection_mode=pb.DIRECT)
+        with quiet_stdout():
+            self.client = BulletClient(connection_mode=pb.DIRECT)
         self.client.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.client.setGravity(0, 0, -9.81)
         self.client.setTimeStep(1.0 / physics_hz)

@@ -1,0 +1,196 @@
+"""Object-centric planning: grasp labels projected into the scene, a feasible grasp g, the
+approach offset dT of the paper (g_app = g * dT) and the key frames of a pick-and-place.
+
+Grasp frames follow craft_ros.grasps: z is the approach (into the object), y the closing axis,
+the origin the TCP. The paper's offset ranges are given in its grasp frame, whose x is the
+approach: its dx (backwards along the approach) is our -z, its dy, dz our x, y; its roll is
+about the approach (our z), its pitch and yaw about our x and y.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+from numpy.typing import NDArray
+
+from craft_ros.catalog import get_object
+from craft_ros.collision import Box, CollisionChecker, PlanningScene, fingers_may_touch
+from craft_ros.errors import CraftError
+from craft_ros.geometry import Pose, matrix_to_quat, quat_from_euler
+from craft_ros.grasps import Grasp
+from craft_ros.kinematics import IKError, IKOptions, solve_ik
+from craft_ros.workspace import TRAY
+
+FloatArray = NDArray[np.float64]
+
+
+class GraspPlanningError(CraftError):
+    """No feasible grasp (every label collides or is out of reach); the message counts why."""
+
+
+class Approach(str, Enum):
+    """How the SRP approaches g_app (the paper's ablation "Approaching Target")."""
+
+    RELAXED_LINEAR = "relaxed_linear"  # stand-off facing the target, then a near-linear path
+    RANDOM_DIRECTION = "random_direction"  # one free-space motion straight to g_app
+    STRICT_LINEAR = "strict_linear"  # a straight line from the start pose to g_app
+
+
+@dataclass(frozen=True)
+class OffsetRanges:
+    """The paper's ranges of dT (Table "Parameters used in our data collection pipeline")."""
+
+    dx: tuple[float, float] = (0.0, 0.15)  # m, backwards along the approach
+    dy: tuple[float, float] = (-0.05, 0.05)
+    dz: tuple[float, float] = (-0.05, 0.05)
+    roll: tuple[float, float] = (-math.pi / 4, math.pi / 4)
+    pitch: tuple[float, float] = (-math.pi / 8, math.pi / 8)
+    yaw: tuple[float, float] = (-math.pi / 8, math.pi / 8)
+
+
+def sample_offset(rng: np.random.Generator, ranges: OffsetRanges = OffsetRanges()) -> Pose:
+    """dT in our grasp frame (see the module docstring for the axis mapping)."""
+    dx, dy, dz = (float(rng.uniform(*r)) for r in (ranges.dx, ranges.dy, ranges.dz))
+    roll, pitch, yaw = (float(rng.uniform(*r)) for r in (ranges.roll, ranges.pitch, ranges.yaw))
+    # Paper axes (x approach, y, z) -> ours (z approach, x, y): roll about z, pitch x, yaw y.
+    rot = Pose(orientation=quat_from_euler(pitch, yaw, roll))
+    return Pose((dy, dz, -dx)) * rot
+
+
+def object_box(name: str, pose: Pose, pad: float = 0.0) -> Box:
+    """Oriented bounding box of a catalog object at a body pose."""
+    lo, hi = get_object(name).bounds()
+    centre = tuple((a + b) / 2 for a, b in zip(lo, hi, strict=True))
+    half = tuple((b - a) / 2 + pad for a, b in zip(lo, hi, strict=True))
+    return Box(name, half, pose * Pose(centre))  # type: ignore[arg-type]
+
+
+def workspace_scene(object_poses: Mapping[str, Pose], pad: float = 0.005) -> PlanningScene:
+    """Planning scene of the table, the tray and the objects at their (ground-truth) poses."""
+    boxes = [Box(n, h, p) for n, h, p in TRAY.walls()]
+    boxes += [object_box(n, p, pad) for n, p in sorted(object_poses.items())]
+    return PlanningScene(tuple(boxes), table_height=0.0)
+
+
+def grasp_contacts(target: str) -> tuple[tuple[str, str], ...]:
+    """Allowed (link, box) contacts at and near a grasp of target: fingers and hand."""
+    return (*fingers_may_touch(target), ("panda_hand", target))
+
+
+def world_grasps(labels: Sequence[Grasp], object_pose: Pose) -> FloatArray:
+    """Labels as (n, 4, 4) TCP poses in the base frame."""
+    t = object_pose.matrix()
+    return np.einsum("ij,njk->nik", t, np.array([g.pose.matrix() for g in labels]))
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """A feasible grasp and the key frames of the pick-and-place around it (base frame)."""
+
+    target: str
+    label_index: int
+    grasp: Pose  # g
+    offset: Pose  # dT
+    approach: Pose  # g_app = g * dT
+    standoff: Pose  # facing the target from farther back, for the relaxed approach
+    lift: Pose  # g raised straight up
+    above_tray: Pose
+    release: Pose
+    q_grasp: tuple[float, ...]
+    q_approach: tuple[float, ...]
+    q_standoff: tuple[float, ...]
+    width: float  # label width (object thickness between the fingers)
+
+
+def _lifted(p: Pose, dz: float) -> Pose:
+    return Pose((p.position[0], p.position[1], p.position[2] + dz), p.orientation)
+
+
+def _top_down(x: float, y: float, z: float, yaw: float) -> Pose:
+    """TCP pointing straight down (z = -world z), turned by yaw."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    m = np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])
+    return Pose((x, y, z), matrix_to_quat(m))
+
+
+def plan_grasp(
+    labels: Sequence[Grasp],
+    target: str,
+    object_poses: Mapping[str, Pose],
+    q_start: Sequence[float],
+    rng: np.random.Generator,
+    ranges: OffsetRanges = OffsetRanges(),
+    max_candidates: int = 150,
+    max_approach_up: float = 0.2,
+    standoff: float = 0.12,
+    lift: float = 0.15,
+) -> GraspPlan:
+    """Sample a collision-free, reachable grasp of `target` and its approach pose.
+
+    Labels whose approach points up (z component > max_approach_up: from under the table) are
+    dropped; the rest are tried in random order: IK at g with the fingers allowed to touch the
+    target, IK at g_app and at the stand-off with nothing allowed, each checked with the
+    sphere model of the whole arm. Raises GraspPlanningError with the counts of each failure.
+    """
+    if target not in object_poses:
+        raise GraspPlanningError(f"target {target!r} is not in the scene")
+    if not labels:
+        raise GraspPlanningError(f"{target} has no grasp labels (run `craft annotate {target}`)")
+    scene = workspace_scene(object_poses)
+    # The labels already guarantee that the real gripper clears the real target; the box and
+    # sphere models are coarser, so the hand and fingers may touch the target's box at g.
+    grasp_checker = CollisionChecker(scene, margin=0.005, gripper_width=0.08,
+                                     allowed=grasp_contacts(target))
+    free_checker = CollisionChecker(scene, margin=0.01)
+    poses = world_grasps(labels, object_poses[target])
+    upward = poses[:, 2, 2] <= max_approach_up
+    # The fingertips must stay above the table.
+    tips_ok = poses[:, 2, 3] > 0.008
+    candidates = np.flatnonzero(upward & tips_ok)
+    counts = {"pointing up": int((~upward).sum()), "below table": int((upward & ~tips_ok).sum()),
+              "no IK or collision at g": 0, "no IK or collision at g_app": 0,
+              "no IK or collision at stand-off": 0}
+    ik = IKOptions(n_seeds=6, max_iterations=80)
+    # Try grasps from above first (within 60 deg of straight down), in random order: on a
+    # table most side grasps of small objects put the hand into the table.
+    down = poses[candidates, 2, 2] <= -0.5
+    order = np.concatenate([rng.permutation(candidates[down]),
+                            rng.permutation(candidates[~down])])[:max_candidates]
+    q0 = np.asarray(q_start, dtype=np.float64)
+    for idx in order:
+        g = Pose.from_matrix(poses[idx])
+        try:
+            qg = solve_ik(g, q0, rng, ik, accept=grasp_checker.is_valid)
+        except IKError:
+            counts["no IK or collision at g"] += 1
+            continue
+        dt = sample_offset(rng, ranges)
+        g_app = g * dt
+        try:
+            qa = solve_ik(g_app, qg, rng, ik, accept=free_checker.is_valid)
+        except IKError:
+            counts["no IK or collision at g_app"] += 1
+            continue
+        stand = g_app * Pose((0.0, 0.0, -standoff))
+        try:
+            qs = solve_ik(stand, qa, rng, ik, accept=free_checker.is_valid)
+        except IKError:
+            counts["no IK or collision at stand-off"] += 1
+            continue
+        gm = poses[idx]
+        yaw = math.atan2(gm[1, 1], gm[0, 1])  # keep the closing axis' heading over the tray
+        tx, ty = TRAY.centre
+        above = _top_down(tx, ty, TRAY.wall_height + 0.20, yaw)
+        return GraspPlan(
+            target=target, label_index=int(idx), grasp=g, offset=dt, approach=g_app,
+            standoff=stand, lift=_lifted(g, lift), above_tray=above,
+            release=_lifted(above, -0.08), q_grasp=tuple(float(v) for v in qg),
+            q_approach=tuple(float(v) for v in qa), q_standoff=tuple(float(v) for v in qs),
+            width=labels[int(idx)].width)
+    tried = ", ".join(f"{k}: {v}" for k, v in counts.items() if v)
+    raise GraspPlanningError(
+        f"no feasible grasp of {target} among {len(labels)} labels ({tried or 'none tried'})")
