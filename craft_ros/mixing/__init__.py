@@ -1,0 +1,1 @@
+"""Offline mixing: episode bags to trajectories, stage segmentation, action labels, D_mix, cache."""
