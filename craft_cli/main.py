@@ -18,6 +18,8 @@ COMMANDS = (
     "craft_cli.commands.bag",
     "craft_cli.commands.demo",
     "craft_cli.commands.annotate",
+    "craft_cli.commands.mix",
+    "craft_cli.commands.segment",
 )
 
 
