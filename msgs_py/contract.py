@@ -234,3 +234,26 @@ def contract_markdown() -> str:
     for s in SERVICES:
         rows.append(f"| `{s.name}` (service) | `{s.type}` | - | sim only | {s.description} |")
     return "\n".join(rows)
+
+
+def update_readme(path: str) -> bool:
+    """Rewrite the generated contract table in a README between its markers; True if changed."""
+    with open(path) as f:
+        text = f.read()
+    begin = text.index("<!-- contract:begin")
+    begin = text.index("\n", begin) + 1
+    end = text.index("<!-- contract:end -->")
+    new = text[:begin] + contract_markdown() + "\n" + text[end:]
+    if new != text:
+        with open(path, "w") as f:
+            f.write(new)
+    return new != text
+
+
+if __name__ == "__main__":
+    import sys
+
+    if len(sys.argv) > 1:
+        print("updated" if update_readme(sys.argv[1]) else "up to date")
+    else:
+        print(contract_markdown())

@@ -51,9 +51,11 @@ def test_bag_holds_every_message_of_every_stream_in_order(launch, probe_factory,
     report = verify_bag(bag)
     assert report.ok, report.problems
     msgs = read_all(bag)
-    for topic in c.RECORDED_TOPICS:
-        assert topic.name in msgs or topic.name in (c.ARM_TRAJECTORY.name, c.GRIPPER_COMMAND.name,
-                                                    c.SIM_SCENE.name), topic.name
+    # Everything the sim and the task side publish is in the bag (commands only when sent).
+    commands = {c.ARM_TRAJECTORY.name, c.GRIPPER_COMMAND.name, c.MOTION_REQUEST.name,
+                c.MOTION_STATUS.name, c.GRASP_REQUEST.name, c.GRASP_STATUS.name}
+    expected = {t.name for t in c.RECORDED_TOPICS} - commands
+    assert expected <= set(msgs), expected - set(msgs)
     assert_contiguous([cdr_stamp_ns(d) for _, d in msgs["/clock"]], 1, "/clock")
     assert_contiguous([cdr_stamp_ns(d) for _, d in msgs["/joint_states"]], 2, "/joint_states")
     assert_contiguous([cdr_stamp_ns(d) for _, d in msgs["/ee_pose"]], 2, "/ee_pose")
