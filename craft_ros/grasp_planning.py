@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 from numpy.typing import NDArray
@@ -32,7 +32,7 @@ class GraspPlanningError(CraftError):
     """No feasible grasp (every label collides or is out of reach); the message counts why."""
 
 
-class Approach(str, Enum):
+class Approach(StrEnum):
     """How the SRP approaches g_app (the paper's ablation "Approaching Target")."""
 
     RELAXED_LINEAR = "relaxed_linear"  # stand-off facing the target, then a near-linear path

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 from typing import Any
 
 from craft_ros.errors import CraftError
@@ -19,14 +19,14 @@ class MotionMessageError(CraftError, ValueError):
     """A motion request or status is malformed."""
 
 
-class MotionKind(str, Enum):
+class MotionKind(StrEnum):
     """How the planner reaches a pose."""
 
     FREE = "free"  # collision-free joint-space path (OMPL RRTConnect), any shape
     LINEAR = "linear"  # near-straight Cartesian line of the TCP
 
 
-class MotionState(str, Enum):
+class MotionState(StrEnum):
     """Progress of a request."""
 
     ACCEPTED = "accepted"  # planned, trajectory sent, executing
