@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from craft_ros.catalog import get_object
 from craft_ros.collision import Box, CollisionChecker, PlanningScene, fingers_may_touch
@@ -121,7 +121,7 @@ def plan_grasp(
     labels: Sequence[Grasp],
     target: str,
     object_poses: Mapping[str, Pose],
-    q_start: Sequence[float],
+    q_start: ArrayLike,
     rng: np.random.Generator,
     ranges: OffsetRanges = OffsetRanges(),
     max_candidates: int = 150,

@@ -37,10 +37,26 @@ def record_graph(out_dir: str = "bags") -> LaunchDescription:
     ))
 
 
+def collect_full_graph(out_dir: str = "bags", **task: object) -> LaunchDescription:
+    """Full-stage collection: sim, recorder, planner, grasp executor, task manager.
+
+    The task manager exits when its episodes are done, which ends the graph (exit 0).
+    """
+    seed = int(task.get("first_seed", 0))  # type: ignore[call-overload]
+    return LaunchDescription("collect_full", (
+        *sim_graph().nodes,
+        NodeSpec("nodes.recorder_node", "recorder", parameters={"out_dir": out_dir}),
+        NodeSpec("nodes.planner_node", "planner", parameters={"seed": seed}),
+        NodeSpec("nodes.grasp_executor_node", "grasp_executor", parameters={"seed": seed}),
+        NodeSpec("nodes.task_manager_node", "task_manager", parameters=dict(task)),
+    ))
+
+
 GRAPHS: dict[str, Callable[[], LaunchDescription]] = {
     "sim": sim_graph,
     "record": record_graph,
     "recorder": recorder_graph,
+    "collect_full": collect_full_graph,
 }
 
 

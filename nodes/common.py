@@ -5,17 +5,18 @@ from __future__ import annotations
 import dataclasses
 import enum
 import sys
+import time
 import typing
 from collections.abc import Callable
 from typing import Any, Protocol, TypeVar
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from craft_ros.errors import ConfigError
+from craft_ros.errors import ConfigError, CraftError
 from msgs_py.contract import Durability, QoS, Reliability, Topic
 from msgs_py.messages import msg_class
 
@@ -95,6 +96,58 @@ def declare_config(node: Node, cls: type[C]) -> C:
                     f"expected {hint.__name__}")
             values[f.name] = value
     return cls(**values)
+
+
+class LoopNode(Node):
+    """A node that drives its own loop (sequenced work with blocking waits on sim time).
+
+    The waits spin this node's executor, so callbacks keep running while a sequence waits.
+    """
+
+    def __init__(self, name: str) -> None:
+        super().__init__(name)
+        self.executor_ = SingleThreadedExecutor()
+        self.executor_.add_node(self)
+
+    def now_ns(self) -> int:
+        """Node time: sim time when use_sim_time is set."""
+        return int(self.get_clock().now().nanoseconds)
+
+    def spin_until(self, done: Callable[[], bool], timeout_s: float,
+                   what: str = "condition") -> None:
+        """Spin until done() holds; NodeTimeoutError after timeout_s wall seconds."""
+        end = time.monotonic() + timeout_s
+        while not done():
+            if not self.context.ok():
+                raise ExternalShutdownException()
+            if time.monotonic() > end:
+                raise NodeTimeoutError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+            self.executor_.spin_once(timeout_sec=0.01)
+
+    def sleep_sim(self, seconds: float, timeout_s: float = 60.0) -> None:
+        """Wait for `seconds` of node (sim) time to pass."""
+        end = self.now_ns() + int(seconds * 1e9)
+        self.spin_until(lambda: self.now_ns() >= end, timeout_s, f"{seconds} s of sim time")
+
+    def call(self, client: Any, request: Any, timeout_s: float = 30.0) -> Any:
+        """Call a service, waiting for it to exist and answer."""
+        self.spin_until(client.service_is_ready, timeout_s, f"service {client.srv_name}")
+        future = client.call_async(request)
+        self.spin_until(future.done, timeout_s, f"answer of {client.srv_name}")
+        return future.result()
+
+    def run(self) -> None:
+        """Spin and call tick() until shutdown."""
+        while self.context.ok():
+            self.executor_.spin_once(timeout_sec=0.01)
+            self.tick()
+
+    def tick(self) -> None:
+        """One step of the node's own work (default: nothing)."""
+
+
+class NodeTimeoutError(CraftError):
+    """A node waited too long for the graph."""
 
 
 class Runnable(Protocol):

@@ -1,0 +1,132 @@
+"""The arm as the motion nodes see it: joint states in, trajectories and gripper commands out.
+
+Speaks only contract topics, so it drives the sim and a real Panda alike; /sim/pause is used
+when it exists (planning then takes no sim time) and skipped otherwise.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+
+import numpy as np
+from numpy.typing import NDArray
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import SetBool
+from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from craft_ros.kinematics import Q_MAX, Q_MIN
+from craft_ros.trajectory import JointTrajectory
+from msgs_py import contract as c
+from msgs_py.messages import from_time, header, to_time
+from nodes.common import LoopNode, NodeTimeoutError, publisher, subscription
+
+FloatArray = NDArray[np.float64]
+LIMIT_SLACK = 0.03  # rad: measured joints this close outside the limits count as at the limit
+
+
+def trajectory_msg(traj: JointTrajectory, start_ns: int) -> JointTrajectoryMsg:
+    """trajectory_msgs/JointTrajectory of a craft trajectory starting at start_ns (sim time)."""
+    msg = JointTrajectoryMsg(header=header(start_ns, c.BASE_FRAME),
+                             joint_names=list(traj.joint_names))
+    vel = traj.velocities
+    for i, t in enumerate(traj.times):
+        pt = JointTrajectoryPoint(positions=[float(v) for v in traj.positions[i]],
+                                  time_from_start=to_time(round(t * 1e9)))
+        if vel is not None:
+            pt.velocities = [float(v) for v in vel[i]]
+        msg.points.append(pt)
+    return msg
+
+
+class ArmInterface:
+    """Joint-state tracking, trajectory execution with completion checks, gripper, pause."""
+
+    def __init__(self, node: LoopNode) -> None:
+        self.node = node
+        self.q: FloatArray | None = None
+        self.dq: FloatArray | None = None
+        self.width = 0.0
+        self.stamp_ns = 0
+        subscription(node, c.JOINT_STATES, self._on_joints)
+        self.pub_traj = publisher(node, c.ARM_TRAJECTORY)
+        self.pub_grip = publisher(node, c.GRIPPER_COMMAND)
+        self._pause = node.create_client(SetBool, c.SIM_PAUSE.name)
+        self._can_pause: bool | None = None
+
+    def _on_joints(self, msg: JointState) -> None:
+        idx = {n: i for i, n in enumerate(msg.name)}
+        try:
+            self.q = np.array([msg.position[idx[j]] for j in c.ARM_JOINTS])
+            self.dq = np.array([msg.velocity[idx[j]] for j in c.ARM_JOINTS]) \
+                if len(msg.velocity) == len(msg.name) else np.zeros(7)
+            self.width = float(sum(msg.position[idx[j]] for j in c.FINGER_JOINTS))
+        except (KeyError, IndexError):
+            return
+        self.stamp_ns = from_time(msg.header.stamp)
+
+    def wait_ready(self, timeout_s: float = 60.0) -> None:
+        """Wait for the first joint state."""
+        self.node.spin_until(lambda: self.q is not None, timeout_s, "joint states")
+
+    def current(self) -> FloatArray:
+        """Measured arm joints, clamped into the planner's limits when just outside them."""
+        if self.q is None:
+            raise NodeTimeoutError("no joint states yet")
+        q = self.q.copy()
+        over = (q < Q_MIN - LIMIT_SLACK) | (q > Q_MAX + LIMIT_SLACK)
+        if over.any():
+            return q  # genuinely out of limits: let the planner say so
+        return np.clip(q, Q_MIN, Q_MAX)
+
+    def pause(self, on: bool) -> None:
+        """Pause or resume the simulator, if there is one."""
+        if self._can_pause is None:
+            self._can_pause = self._pause.wait_for_service(timeout_sec=0.5)
+        if self._can_pause:
+            self.node.call(self._pause, SetBool.Request(data=on), timeout_s=10.0)
+
+    @contextlib.contextmanager
+    def paused(self, enabled: bool = True) -> Iterator[None]:
+        """Hold the sim (if there is one and enabled) for the duration of the block."""
+        if enabled:
+            self.pause(True)
+        try:
+            yield
+        finally:
+            if enabled:
+                self.pause(False)
+
+    def send(self, traj: JointTrajectory) -> int:
+        """Send a trajectory starting now (sim time); its start stamp."""
+        start = self.node.now_ns()
+        self.pub_traj.publish(trajectory_msg(traj, start))
+        return start
+
+    def execute(self, traj: JointTrajectory) -> float:
+        """Send a trajectory and wait until executed; the final joint error (rad)."""
+        return self.wait_done(traj, self.send(traj))
+
+    def wait_done(self, traj: JointTrajectory, start: int, tolerance: float = 0.02,
+                  settle_s: float = 0.05) -> float:
+        """Wait until a trajectory sent at start has run; the final joint error (rad)."""
+        goal = traj.positions[-1]
+        end = start + int((traj.duration + settle_s) * 1e9)
+        deadline = end + int(2.0 * 1e9)
+
+        def done() -> bool:
+            if self.q is None or self.stamp_ns < end:
+                return False
+            return bool(np.max(np.abs(self.q - goal)) < tolerance) or self.stamp_ns > deadline
+
+        self.node.spin_until(done, 120.0 + 4 * traj.duration, "trajectory execution")
+        assert self.q is not None
+        return float(np.max(np.abs(self.q - goal)))
+
+    def gripper(self, width: float, settle_s: float = 0.6) -> float:
+        """Command the fingertip opening and wait until the fingers stop; the opening reached."""
+        self.pub_grip.publish(Float64(data=float(width)))
+        self.node.sleep_sim(settle_s)
+        return self.width

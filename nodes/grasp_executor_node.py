@@ -1,0 +1,126 @@
+"""grasp executor node: the physical interaction phase (PIP).
+
+A GraspRequest (from g_app, already reached) runs a near-linear TCP motion to g with the
+fingers and hand allowed to touch the target, closes the gripper, and lifts straight up.
+It reports whether something is held between the fingers and when the lift ended (the end
+of PIP). Planning pauses the sim, as in the planner.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from std_msgs.msg import String
+
+from craft_ros.collision import CollisionChecker
+from craft_ros.errors import ConfigError, CraftError
+from craft_ros.geometry import Pose
+from craft_ros.grasp_planning import grasp_contacts
+from craft_ros.kinematics import fk_pose
+from craft_ros.motion import GraspRequest, GraspStatus, MotionMessageError, MotionState
+from craft_ros.planning import Limits, plan_cartesian, time_parameterize
+from msgs_py import contract as c
+from nodes.arm import ArmInterface
+from nodes.common import LoopNode, declare_config, main_for, publisher, subscription
+from nodes.scene_sources import GroundTruthScene
+
+
+@dataclass(frozen=True)
+class GraspExecutorConfig:
+    """Parameters of the grasp executor node."""
+
+    seed: int = 0
+    speed: float = 0.25  # fraction of the Panda's limits near the object
+    min_held_width: float = 0.004  # m: fingers stopped wider than this = something is held
+    close_settle_s: float = 0.6
+    pause_sim: bool = True
+
+    def __post_init__(self) -> None:
+        if not 0 < self.speed <= 1:
+            raise ConfigError(f"speed must be in (0, 1], got {self.speed}")
+        if self.min_held_width < 0 or self.close_settle_s <= 0:
+            raise ConfigError("min_held_width must be >= 0 and close_settle_s > 0")
+
+
+class GraspExecutorNode(LoopNode):
+    """Executes grasps: approach to g, close, lift."""
+
+    def __init__(self) -> None:
+        super().__init__("grasp_executor")
+        self.config = declare_config(self, GraspExecutorConfig)
+        self.rng = np.random.default_rng(self.config.seed)
+        self.arm = ArmInterface(self)
+        self.scene_source = GroundTruthScene(self)
+        self.pub_status = publisher(self, c.GRASP_STATUS)
+        self.requests: deque[GraspRequest] = deque()
+        subscription(self, c.GRASP_REQUEST, self.on_request)
+        s = self.config.speed
+        self.limits = Limits().scaled(s, s, s)
+
+    def on_request(self, msg: String) -> None:
+        try:
+            self.requests.append(GraspRequest.from_json(msg.data))
+        except MotionMessageError as e:
+            self.get_logger().error(f"ignoring grasp request: {e}")
+
+    def report(self, status: GraspStatus) -> None:
+        """Publish a status (and log failures)."""
+        self.pub_status.publish(String(data=status.to_json()))
+        if status.state is MotionState.FAILED:
+            self.get_logger().warning(f"{status.request_id}: {status.reason}")
+
+    def tick(self) -> None:
+        if self.requests:
+            req = self.requests.popleft()
+            try:
+                self.report(self.grasp(req))
+            except CraftError as e:
+                self.report(GraspStatus(req.request_id, MotionState.FAILED, reason=str(e),
+                                        width=self.arm.width))
+
+    def move_linear(self, target: Pose, checker: CollisionChecker) -> None:
+        """Plan (sim paused) and execute a near-linear TCP motion."""
+        with self.arm.paused(self.config.pause_sim):
+            path = plan_cartesian(self.arm.current(), target, checker, self.rng)
+            traj = time_parameterize(path, self.limits)
+            start = self.arm.send(traj)
+        err = self.arm.wait_done(traj, start)
+        if err > 0.05:
+            raise CraftError(f"arm stopped {err:.3f} rad short of {target.position}")
+
+    def grasp(self, req: GraspRequest) -> GraspStatus:
+        """g_app -> g, close, lift; the outcome."""
+        self.arm.wait_ready(10.0)
+        self.spin_until(self.scene_source.ready, 10.0, "a planning scene")
+        scene = self.scene_source.scene()
+        if req.target not in {b.name for b in scene.boxes}:
+            raise CraftError(f"target {req.target} is not in the planning scene")
+        near = CollisionChecker(scene, margin=0.0, allowed=grasp_contacts(req.target))
+        self.move_linear(req.grasp, near)
+        width = self.arm.gripper(req.close_width, self.config.close_settle_s)
+        held = width > self.config.min_held_width
+        # Lift with the target out of the scene (it moves with the hand).
+        tcp = fk_pose(self.arm.current())
+        lift = Pose((tcp.position[0], tcp.position[1], tcp.position[2] + req.lift_height),
+                    tcp.orientation)
+        self.move_linear(lift, CollisionChecker(scene.without(req.target), margin=0.0,
+                                                gripper_width=max(width, 0.0)))
+        lifted_at = self.now_ns()
+        self.sleep_sim(0.2)
+        width = self.arm.width
+        held = held and width > self.config.min_held_width
+        return GraspStatus(req.request_id, MotionState.SUCCEEDED, grasped=held, width=width,
+                           reason="" if held else "fingers closed on nothing",
+                           lifted_at_ns=lifted_at)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console entry point."""
+    sys.exit(main_for(GraspExecutorNode, "grasp_executor", args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,187 @@
+"""planner node: collision-free motions of the TCP on request (OMPL RRTConnect + ruckig).
+
+A MotionRequest on /craft/motion/request is planned against the planning scene (FREE: joint
+space, RRTConnect + simplification, to an IK solution or the given joint goal; LINEAR: a
+near-straight Cartesian line), time-parameterised with ruckig under the Panda's limits at
+120 Hz, sent on /arm/joint_trajectory and watched until executed. The result, with the reason
+when planning fails, goes to /craft/motion/status. The sim is paused while planning.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+from std_msgs.msg import String
+
+from craft_ros.collision import Box, CollisionChecker
+from craft_ros.errors import ConfigError, CraftError
+from craft_ros.grasp_planning import object_box
+from craft_ros.kinematics import IKOptions
+from craft_ros.motion import (
+    MotionKind,
+    MotionMessageError,
+    MotionRequest,
+    MotionState,
+    MotionStatus,
+)
+from craft_ros.planning import (
+    Limits,
+    PlannerOptions,
+    plan_cartesian,
+    plan_joint_path,
+    solve_goal,
+    time_parameterize,
+)
+from craft_ros.trajectory import JointTrajectory
+from msgs_py import contract as c
+from nodes.arm import ArmInterface
+from nodes.common import LoopNode, declare_config, main_for, publisher, subscription
+from nodes.scene_sources import GroundTruthScene, SceneSource
+
+
+class SceneSourceKind(StrEnum):
+    """Which planning scene the planner uses."""
+
+    GROUND_TRUTH = "ground_truth"  # /sim/objects (full-stage collection in simulation)
+    DEPTH = "depth"  # occupancy from the table camera's depth (SRP, real robots)
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Parameters of the planner node."""
+
+    seed: int = 0
+    scene_source: SceneSourceKind = SceneSourceKind.GROUND_TRUTH
+    speed: float = 0.5  # fraction of the Panda's velocity and acceleration limits
+    timeout_s: float = 2.0  # RRTConnect time limit
+    margin: float = 0.01  # collision margin of free motions (m)
+    linear_margin: float = 0.003  # collision margin of linear motions (m)
+    pause_sim: bool = True
+
+    def __post_init__(self) -> None:
+        if not 0 < self.speed <= 1:
+            raise ConfigError(f"speed must be in (0, 1], got {self.speed}")
+        if self.timeout_s <= 0 or self.margin < 0 or self.linear_margin < 0:
+            raise ConfigError("timeout_s must be > 0 and margins >= 0")
+
+
+class PlannerNode(LoopNode):
+    """Plans and executes requested TCP motions."""
+
+    def __init__(self) -> None:
+        super().__init__("planner")
+        self.config = declare_config(self, PlannerConfig)
+        self.rng = np.random.default_rng(self.config.seed)
+        self.arm = ArmInterface(self)
+        self.scene_source: SceneSource = self._make_scene_source()
+        self.pub_status = publisher(self, c.MOTION_STATUS)
+        self.requests: deque[MotionRequest] = deque()
+        subscription(self, c.MOTION_REQUEST, self.on_request)
+        self.limits = Limits().scaled(self.config.speed, self.config.speed, self.config.speed)
+        self.get_logger().info(f"planner ready (scene from {self.config.scene_source.value})")
+
+    def _make_scene_source(self) -> SceneSource:
+        if self.config.scene_source is SceneSourceKind.GROUND_TRUTH:
+            return GroundTruthScene(self)
+        raise ConfigError("scene_source=depth is not available yet")
+
+    def on_request(self, msg: String) -> None:
+        try:
+            self.requests.append(MotionRequest.from_json(msg.data))
+        except MotionMessageError as e:
+            self.get_logger().error(f"ignoring motion request: {e}")
+
+    def report(self, status: MotionStatus) -> None:
+        """Publish a status (and log failures)."""
+        self.pub_status.publish(String(data=status.to_json()))
+        if status.state is MotionState.FAILED:
+            self.get_logger().warning(f"{status.request_id}: {status.reason}")
+
+    def tick(self) -> None:
+        if self.requests:
+            self.serve(self.requests.popleft())
+
+    def serve(self, req: MotionRequest) -> None:
+        """Plan (sim paused), execute and report one request."""
+        try:
+            self.arm.wait_ready(10.0)
+            self.spin_until(self.scene_source.ready, 10.0, "a planning scene")
+        except CraftError as e:
+            self.report(MotionStatus(req.request_id, MotionState.FAILED, str(e)))
+            return
+        t0 = time.perf_counter()
+        with self.arm.paused(self.config.pause_sim):
+            try:
+                traj = self.plan(req)
+            except CraftError as e:
+                self.report(MotionStatus(req.request_id, MotionState.FAILED, str(e),
+                                         time.perf_counter() - t0))
+                return
+            planning_s = time.perf_counter() - t0
+            # Sent while paused, so it starts exactly where planning stopped the clock.
+            start = self.arm.send(traj)
+        self.report(MotionStatus(req.request_id, MotionState.ACCEPTED, "", planning_s,
+                                 traj.duration))
+        try:
+            err = self.arm.wait_done(traj, start)
+        except CraftError as e:
+            self.report(MotionStatus(req.request_id, MotionState.FAILED, f"execution: {e}",
+                                     planning_s, traj.duration))
+            return
+        ok = err < 0.05
+        self.report(MotionStatus(
+            req.request_id, MotionState.SUCCEEDED if ok else MotionState.FAILED,
+            "" if ok else f"arm stopped {err:.3f} rad from the goal", planning_s,
+            traj.duration, err))
+
+    def checker(self, req: MotionRequest, margin: float) -> CollisionChecker:
+        """The collision checker of a request (allowed contacts, held object)."""
+        scene = self.scene_source.scene()
+        allowed: list[tuple[str, str]] = []
+        for name in req.allow_contact:
+            allowed += [("panda_leftfinger", name), ("panda_rightfinger", name),
+                        ("panda_hand", name)]
+        attached: Box | None = None
+        if req.attached:
+            poses = self.scene_source.object_poses()
+            if req.attached in poses:
+                from craft_ros.kinematics import fk_pose
+
+                tcp = fk_pose(self.arm.current())
+                box = object_box(req.attached, poses[req.attached])
+                attached = Box(box.name, box.half_extents, tcp.inverse() * box.pose)
+            scene = scene.without(req.attached)
+        return CollisionChecker(scene, margin=margin, gripper_width=req.gripper_width,
+                                allowed=allowed, attached=attached)
+
+    def plan(self, req: MotionRequest) -> JointTrajectory:
+        """Joint trajectory for a request; PlanningError (or another CraftError) otherwise."""
+        q0 = self.arm.current()
+        limits = self.limits.scaled(req.speed, req.speed, req.speed)
+        if req.kind is MotionKind.LINEAR:
+            checker = self.checker(req, self.config.linear_margin)
+            path = plan_cartesian(q0, req.target, checker, self.rng)
+        else:
+            checker = self.checker(req, self.config.margin)
+            if req.joint_goal and checker.is_valid(np.array(req.joint_goal)):
+                goal = np.array(req.joint_goal)
+            else:
+                goal = solve_goal(req.target, q0, checker, self.rng,
+                                  IKOptions(n_seeds=8, max_iterations=100))
+            path = plan_joint_path(q0, goal, checker, self.rng,
+                                   PlannerOptions(timeout=self.config.timeout_s))
+        return time_parameterize(path, limits)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console entry point."""
+    sys.exit(main_for(PlannerNode, "planner", args))
+
+
+if __name__ == "__main__":
+    main()

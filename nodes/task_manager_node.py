@@ -1,0 +1,332 @@
+"""task manager node: sequences the stages of every episode and tells the recorder about them.
+
+reset -> approach [SRP] -> grasp [PIP] -> transfer and place [SRP] -> done, for `episodes`
+scenes with seeds first_seed, first_seed + seed_stride, ... It publishes the instruction and
+/craft/stage, announces each episode on /craft/episode (BEGIN only once the object-centric
+plan exists; the recorder must confirm before anything moves) and ends it with the outcome:
+success (target lifted >= 5 cm and held) and the paper's score (1 placed in the box, 0.5
+dropped during transfer, 0 otherwise). Episodes whose motions fail to plan are ended as
+discarded and retried with another grasp.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from craft_ros.catalog import get_object
+from craft_ros.episode import EpisodeSummary, begin_event, end_event
+from craft_ros.errors import ConfigError, CraftError
+from craft_ros.geometry import Pose
+from craft_ros.grasp_planning import Approach, GraspPlan, GraspPlanningError, plan_grasp
+from craft_ros.grasps import AnnotationParams, Grasp, GraspCache
+from craft_ros.instructions import instruction_for
+from craft_ros.motion import (
+    GraspRequest,
+    GraspStatus,
+    MotionKind,
+    MotionMessageError,
+    MotionRequest,
+    MotionState,
+    MotionStatus,
+)
+from craft_ros.types import EpisodeKind, Split, Stage
+from craft_ros.workspace import TRAY
+from msgs_py import contract as c
+from msgs_py.contract import GRIPPER_OPEN_WIDTH
+from msgs_py.messages import json_string
+from nodes.arm import ArmInterface
+from nodes.common import LoopNode, declare_config, main_for, publisher, subscription
+from nodes.scene_sources import GroundTruthScene
+
+LIFT_SUCCESS_M = 0.05
+
+
+@dataclass(frozen=True)
+class TaskManagerConfig:
+    """Parameters of the task manager node."""
+
+    episodes: int = 1
+    first_seed: int = 0
+    seed_stride: int = 1  # parallel workers interleave seeds
+    split: Split = Split.TRAIN
+    kind: EpisodeKind = EpisodeKind.FULL
+    approach: Approach = Approach.RELAXED_LINEAR
+    episode_prefix: str = "ep"
+    grasp_cache: str = "bags/grasp_cache"
+    max_retries: int = 2  # new grasps for an episode whose motion failed after BEGIN
+    settle_s: float = 0.3  # sim time for objects to come to rest after a reset
+    recorder_timeout_s: float = 30.0
+
+    def __post_init__(self) -> None:
+        if self.episodes < 0 or self.first_seed < 0 or self.seed_stride < 1:
+            raise ConfigError("need episodes >= 0, first_seed >= 0 and seed_stride >= 1")
+        if self.max_retries < 0:
+            raise ConfigError(f"max_retries must be >= 0, got {self.max_retries}")
+        if self.kind is not EpisodeKind.FULL:
+            raise ConfigError(f"kind={self.kind.value} needs the SRP graph (detector, sampler)")
+
+
+class EpisodeFailedError(CraftError):
+    """A motion of the episode failed; the episode is discarded."""
+
+
+@dataclass
+class Timings:
+    """Wall-clock split of an episode."""
+
+    planning_s: float = 0.0
+    phases: dict[str, float] = field(default_factory=dict)
+
+
+class TaskManagerNode(LoopNode):
+    """Runs the episodes of one collection worker."""
+
+    def __init__(self) -> None:
+        super().__init__("task_manager")
+        self.config = declare_config(self, TaskManagerConfig)
+        self.arm = ArmInterface(self)
+        self.truth = GroundTruthScene(self)
+        self.pub_stage = publisher(self, c.STAGE)
+        self.pub_instruction = publisher(self, c.INSTRUCTION)
+        self.pub_episode = publisher(self, c.EPISODE)
+        self.pub_motion = publisher(self, c.MOTION_REQUEST)
+        self.pub_grasp = publisher(self, c.GRASP_REQUEST)
+        self.motion: dict[str, MotionStatus] = {}
+        self.grasps: dict[str, GraspStatus] = {}
+        self.recorder: dict[str, Any] = {}
+        subscription(self, c.MOTION_STATUS, self.on_motion_status)
+        subscription(self, c.GRASP_STATUS, self.on_grasp_status)
+        subscription(self, c.RECORDER_STATUS, self.on_recorder_status)
+        self.set_params = self.create_client(SetParameters, "/sim/set_parameters")
+        self.reset = self.create_client(Trigger, c.SIM_RESET.name)
+        self.labels: dict[str, tuple[Grasp, ...]] = {}
+        self.cache = GraspCache(self.config.grasp_cache)
+        self.stage = Stage.IDLE
+        self.counts = {"episodes": 0, "succeeded": 0, "discarded": 0, "no_grasp": 0}
+        self._request = 0
+
+    # --- subscriptions ------------------------------------------------------------------
+    def on_motion_status(self, msg: String) -> None:
+        try:
+            status = MotionStatus.from_json(msg.data)
+        except MotionMessageError as e:
+            self.get_logger().error(str(e))
+            return
+        self.motion[status.request_id] = status
+
+    def on_grasp_status(self, msg: String) -> None:
+        try:
+            status = GraspStatus.from_json(msg.data)
+        except MotionMessageError as e:
+            self.get_logger().error(str(e))
+            return
+        self.grasps[status.request_id] = status
+
+    def on_recorder_status(self, msg: String) -> None:
+        self.recorder = json.loads(msg.data)
+
+    # --- helpers ------------------------------------------------------------------------
+    def set_stage(self, stage: Stage) -> None:
+        """Publish a stage transition."""
+        self.stage = stage
+        self.pub_stage.publish(String(data=stage.value))
+
+    def labels_of(self, target: str) -> tuple[Grasp, ...]:
+        """Grasp labels of an object from the cache (`craft annotate` fills it)."""
+        if target not in self.labels:
+            result = self.cache.load(get_object(target), AnnotationParams())
+            if result is None:
+                raise ConfigError(f"no grasp labels for {target} in {self.cache.directory} "
+                                  f"(run `craft annotate {target}`)")
+            self.labels[target] = result.grasps
+        return self.labels[target]
+
+    def next_id(self) -> str:
+        self._request += 1
+        return f"{self.get_name()}-{self._request}"
+
+    def move(self, kind: MotionKind, target: Pose, timings: Timings,
+             **extra: Any) -> MotionStatus:
+        """Ask the planner for a motion and wait for the outcome."""
+        rid = self.next_id()
+        self.pub_motion.publish(String(data=MotionRequest(rid, kind, target, **extra).to_json()))
+        self.spin_until(lambda: rid in self.motion and self.motion[rid].state
+                        is not MotionState.ACCEPTED, 180.0, f"motion {rid}")
+        status = self.motion[rid]
+        timings.planning_s += status.planning_s
+        if status.state is MotionState.FAILED:
+            raise EpisodeFailedError(f"{kind.value} motion failed: {status.reason}")
+        return status
+
+    def wait_settled(self, after_ns: int) -> None:
+        """Wait for ground truth stamped after the objects had time to come to rest."""
+        self.spin_until(lambda: self.truth.stamp_ns > after_ns, 60.0, "objects to settle")
+
+    def call_reset(self, seed: int) -> dict[str, Any]:
+        """Reset the sim to the scene of (seed, split); the scene JSON."""
+        params = [Parameter(name="seed", value=ParameterValue(
+                      type=ParameterType.PARAMETER_INTEGER, integer_value=seed)),
+                  Parameter(name="split", value=ParameterValue(
+                      type=ParameterType.PARAMETER_STRING, string_value=self.config.split.value))]
+        result = self.call(self.set_params, SetParameters.Request(parameters=params))
+        if not all(r.successful for r in result.results):
+            raise ConfigError(f"sim refused seed/split: {[r.reason for r in result.results]}")
+        response = self.call(self.reset, Trigger.Request())
+        if not response.success:
+            raise CraftError(f"sim reset failed: {response.message}")
+        scene: dict[str, Any] = json.loads(response.message)
+        return scene
+
+    # --- the episodes -------------------------------------------------------------------
+    def run(self) -> None:
+        """Collect every episode, then return (the process exits 0)."""
+        cfg = self.config
+        self.arm.wait_ready(60.0)
+        self.set_stage(Stage.IDLE)
+        for i in range(cfg.episodes):
+            if not self.context.ok():
+                return
+            seed = cfg.first_seed + i * cfg.seed_stride
+            self.run_scene(seed)
+        self.get_logger().info(
+            f"done: {self.counts['episodes']} episodes, {self.counts['succeeded']} succeeded, "
+            f"{self.counts['discarded']} discarded, {self.counts['no_grasp']} without a grasp")
+
+    def run_scene(self, seed: int) -> None:
+        """One scene: plan, then up to 1 + max_retries recorded attempts."""
+        cfg = self.config
+        rng = np.random.default_rng([seed, cfg.split.stream, 7])
+        for attempt in range(cfg.max_retries + 1):
+            scene = self.call_reset(seed)
+            self.wait_settled(int(scene["stamp_ns"]) + int(cfg.settle_s * 1e9))
+            target = str(scene["target"])
+            episode_id = f"{cfg.episode_prefix}_{cfg.split.value}_{seed:06d}" + (
+                f"_r{attempt}" if attempt else "")
+            timings = Timings()
+            t0 = time.perf_counter()
+            try:
+                with self.arm.paused():
+                    plan = plan_grasp(self.labels_of(target), target, self.truth.object_poses(),
+                                      self.arm.current(), rng)
+            except GraspPlanningError as e:
+                self.counts["no_grasp"] += 1
+                self.get_logger().warning(f"seed {seed}: {e}; scene skipped")
+                return
+            timings.planning_s += time.perf_counter() - t0
+            instruction = instruction_for(target, rng)
+            summary = EpisodeSummary(episode_id, cfg.kind, seed, cfg.split, target, instruction,
+                                     info={"approach": cfg.approach.value,
+                                           "grasp_label": plan.label_index,
+                                           "attempt": attempt})
+            if self.run_episode(summary, plan, timings):
+                return
+        self.get_logger().warning(f"seed {seed}: gave up after {cfg.max_retries + 1} attempts")
+
+    def begin(self, summary: EpisodeSummary) -> None:
+        """Announce the episode and wait until the recorder records it."""
+        self.pub_instruction.publish(String(data=summary.instruction))
+        self.set_stage(Stage.SRP)
+        self.pub_episode.publish(json_string(begin_event(summary)))
+        eid = summary.episode_id
+        self.spin_until(lambda: self.recorder.get("episode_id") == eid
+                        and self.recorder.get("state") in ("recording", "error"),
+                        self.config.recorder_timeout_s, f"the recorder to open {eid}")
+        if self.recorder["state"] == "error":
+            raise ConfigError(f"recorder refused {eid}: {self.recorder.get('reason')}")
+
+    def end(self, summary: EpisodeSummary, success: bool | None, score: float | None,
+            **info: Any) -> None:
+        """Close the episode and wait until the recorder has written it."""
+        eid = summary.episode_id
+        self.pub_episode.publish(json_string(end_event(eid, success, score, **info)))
+        self.spin_until(lambda: self.recorder.get("episode_id") == eid
+                        and self.recorder.get("state") in ("idle", "error"),
+                        self.config.recorder_timeout_s, f"the recorder to close {eid}")
+        self.set_stage(Stage.IDLE)
+
+    def run_episode(self, summary: EpisodeSummary, plan: GraspPlan, timings: Timings) -> bool:
+        """Record one attempt; False if it was discarded (a motion failed)."""
+        self.begin(summary)
+        t_start = time.perf_counter()
+        z0 = self.truth.object_poses()[plan.target].position[2]
+        try:
+            self.approach(plan, timings)
+            timings.phases["approach"] = time.perf_counter() - t_start
+            t1 = time.perf_counter()
+            self.set_stage(Stage.PIP)
+            grasp = self.grasp(plan)
+            lifted = self.truth.object_poses()[plan.target].position[2] - z0
+            success = grasp.grasped and lifted >= LIFT_SUCCESS_M
+            self.set_stage(Stage.SRP)
+            timings.phases["grasp"] = time.perf_counter() - t1
+            t2 = time.perf_counter()
+            score = self.transfer(plan, timings) if success else 0.0
+            timings.phases["transfer"] = time.perf_counter() - t2
+        except EpisodeFailedError as e:
+            self.counts["discarded"] += 1
+            self.get_logger().warning(f"{summary.episode_id}: {e}; discarded")
+            self.end(summary, None, None, discarded=str(e), planning_s=timings.planning_s)
+            return False
+        self.counts["episodes"] += 1
+        self.counts["succeeded"] += int(success)
+        self.end(summary, success, score, lifted_m=round(lifted, 4),
+                 planning_s=round(timings.planning_s, 4),
+                 wall_s={k: round(v, 3) for k, v in timings.phases.items()})
+        self.get_logger().info(
+            f"{summary.episode_id}: {plan.target} {'lifted' if success else 'not lifted'} "
+            f"({lifted * 100:.1f} cm), score {score}")
+        return True
+
+    def approach(self, plan: GraspPlan, timings: Timings) -> None:
+        """SRP: reach g_app the configured way."""
+        a = self.config.approach
+        if a is Approach.RELAXED_LINEAR:
+            self.move(MotionKind.FREE, plan.standoff, timings, joint_goal=plan.q_standoff)
+            self.move(MotionKind.LINEAR, plan.approach, timings)
+        elif a is Approach.RANDOM_DIRECTION:
+            self.move(MotionKind.FREE, plan.approach, timings, joint_goal=plan.q_approach)
+        else:
+            self.move(MotionKind.LINEAR, plan.approach, timings)
+
+    def grasp(self, plan: GraspPlan) -> GraspStatus:
+        """PIP: the grasp executor takes it from g_app."""
+        rid = self.next_id()
+        self.pub_grasp.publish(String(data=GraspRequest(rid, plan.grasp, plan.target).to_json()))
+        self.spin_until(lambda: rid in self.grasps, 180.0, f"grasp {rid}")
+        status = self.grasps[rid]
+        if status.state is MotionState.FAILED:
+            raise EpisodeFailedError(f"grasp failed: {status.reason}")
+        return status
+
+    def transfer(self, plan: GraspPlan, timings: Timings) -> float:
+        """SRP again: carry the target over the box, release; the paper's score."""
+        held = dict(attached=plan.target, gripper_width=max(self.arm.width, 0.0))
+        try:
+            self.move(MotionKind.FREE, plan.above_tray, timings, **held)
+            self.move(MotionKind.LINEAR, plan.release, timings, **held)
+        except EpisodeFailedError as e:
+            self.get_logger().warning(f"transfer: {e}")
+        self.arm.gripper(GRIPPER_OPEN_WIDTH, 0.8)
+        x, y, z = self.truth.object_poses()[plan.target].position
+        if TRAY.contains(x, y, z):
+            return 1.0
+        return 0.5  # lifted, then dropped outside the box
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console entry point."""
+    sys.exit(main_for(TaskManagerNode, "task_manager", args))
+
+
+if __name__ == "__main__":
+    main()
