@@ -20,6 +20,7 @@ COMMANDS = (
     "craft_cli.commands.annotate",
     "craft_cli.commands.mix",
     "craft_cli.commands.segment",
+    "craft_cli.commands.collect",
 )
 
 

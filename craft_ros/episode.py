@@ -36,6 +36,7 @@ class BagStatus(StrEnum):
     RECORDING = "recording"  # being written (or the writer died: see verify)
     COMPLETE = "complete"  # closed normally, metadata.yaml written
     INCOMPLETE = "incomplete"  # the writer was interrupted; never use for training
+    DISCARDED = "discarded"  # finished, but the task side gave up on it (e.g. failed to plan)
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import list_bags, mark_interrupted
 from craft_ros.bags.writer import EpisodeBagWriter
 from craft_ros.episode import (
+    BagStatus,
     EpisodeError,
     EpisodeEvent,
     EpisodeSummary,
@@ -171,9 +172,10 @@ class RecorderNode(Node):
             self.get_logger().warning(f"{old}: no END before the next BEGIN; marked incomplete")
             self.writer = None
         try:
+            info = {**dict(body.get("info") or {}), "recorder_pid": os.getpid(),
+                    "host": socket.gethostname()}
             summary = EpisodeSummary.from_dict({**body, "start_ns": now, "status": "recording",
-                                                "info": {"recorder_pid": os.getpid(),
-                                                         "host": socket.gethostname()}})
+                                                "info": info})
         except EpisodeError as e:
             self.get_logger().error(f"ignoring BEGIN: {e}")
             self.publish_status("error", episode_id=body.get("episode_id"), reason=str(e))
@@ -208,8 +210,10 @@ class RecorderNode(Node):
             None if body.get("success") is None else bool(body["success"]),
             None if score is None else float(score), segments, now, summary.status,
             **dict(body.get("info") or {}))
+        discarded = bool((body.get("info") or {}).get("discarded"))
         try:
-            closed = writer.close(final, self.out_dir)
+            closed = writer.close(final, self.out_dir,
+                                  BagStatus.DISCARDED if discarded else BagStatus.COMPLETE)
         except BagError as e:
             self.fail(str(e))
             return

@@ -66,6 +66,8 @@ class TaskManagerConfig:
     max_retries: int = 2  # new grasps for an episode whose motion failed after BEGIN
     settle_s: float = 0.3  # sim time for objects to come to rest after a reset
     recorder_timeout_s: float = 30.0
+    max_scenes_factor: int = 4  # give up after episodes * this many scenes
+    done_ids: tuple[str, ...] = ()  # episodes already recorded (resume): counted, not redone
 
     def __post_init__(self) -> None:
         if self.episodes < 0 or self.first_seed < 0 or self.seed_stride < 1:
@@ -193,25 +195,34 @@ class TaskManagerNode(LoopNode):
         cfg = self.config
         self.arm.wait_ready(60.0)
         self.set_stage(Stage.IDLE)
-        for i in range(cfg.episodes):
+        recorded, k = 0, 0
+        while recorded < cfg.episodes and k < cfg.episodes * cfg.max_scenes_factor:
             if not self.context.ok():
                 return
-            seed = cfg.first_seed + i * cfg.seed_stride
-            self.run_scene(seed)
+            seed = cfg.first_seed + k * cfg.seed_stride
+            k += 1
+            if self.episode_id(seed, 0) in cfg.done_ids:
+                recorded += 1
+                continue
+            recorded += int(self.run_scene(seed))
         self.get_logger().info(
             f"done: {self.counts['episodes']} episodes, {self.counts['succeeded']} succeeded, "
             f"{self.counts['discarded']} discarded, {self.counts['no_grasp']} without a grasp")
 
-    def run_scene(self, seed: int) -> None:
-        """One scene: plan, then up to 1 + max_retries recorded attempts."""
+    def episode_id(self, seed: int, attempt: int) -> str:
+        """Id (and bag name) of an attempt at a scene."""
+        base = f"{self.config.episode_prefix}_{self.config.split.value}_{seed:06d}"
+        return base + (f"_r{attempt}" if attempt else "")
+
+    def run_scene(self, seed: int) -> bool:
+        """One scene: plan, then up to 1 + max_retries attempts; True once one is recorded."""
         cfg = self.config
         rng = np.random.default_rng([seed, cfg.split.stream, 7])
         for attempt in range(cfg.max_retries + 1):
             scene = self.call_reset(seed)
             self.wait_settled(int(scene["stamp_ns"]) + int(cfg.settle_s * 1e9))
             target = str(scene["target"])
-            episode_id = f"{cfg.episode_prefix}_{cfg.split.value}_{seed:06d}" + (
-                f"_r{attempt}" if attempt else "")
+            episode_id = self.episode_id(seed, attempt)
             timings = Timings()
             t0 = time.perf_counter()
             try:
@@ -221,7 +232,7 @@ class TaskManagerNode(LoopNode):
             except GraspPlanningError as e:
                 self.counts["no_grasp"] += 1
                 self.get_logger().warning(f"seed {seed}: {e}; scene skipped")
-                return
+                return False
             timings.planning_s += time.perf_counter() - t0
             instruction = instruction_for(target, rng)
             summary = EpisodeSummary(episode_id, cfg.kind, seed, cfg.split, target, instruction,
@@ -229,8 +240,9 @@ class TaskManagerNode(LoopNode):
                                            "grasp_label": plan.label_index,
                                            "attempt": attempt})
             if self.run_episode(summary, plan, timings):
-                return
+                return True
         self.get_logger().warning(f"seed {seed}: gave up after {cfg.max_retries + 1} attempts")
+        return False
 
     def begin(self, summary: EpisodeSummary) -> None:
         """Announce the episode and wait until the recorder records it."""

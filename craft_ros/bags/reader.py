@@ -172,7 +172,9 @@ def verify_bag(bag: Path, required: tuple[str, ...] = REQUIRED_TOPICS) -> Verify
     except BagError as e:
         sidecar = None
         problems.append(str(e).split(": ", 1)[-1])
-    if sidecar is not None and sidecar.status is not BagStatus.COMPLETE:
+    if sidecar is not None and sidecar.status is BagStatus.DISCARDED:
+        problems.append(f"discarded: {sidecar.info.get('discarded', 'by the task side')}")
+    elif sidecar is not None and sidecar.status is not BagStatus.COMPLETE:
         reason = sidecar.info.get("interrupted", "writer did not finish")
         problems.append(f"incomplete: {reason}")
     try:
@@ -189,9 +191,11 @@ def verify_bag(bag: Path, required: tuple[str, ...] = REQUIRED_TOPICS) -> Verify
     if summary is None:
         problems.append(f"metadata.yaml has no {CUSTOM_DATA_KEY} episode summary")
     else:
-        if sidecar is not None and sidecar.status is BagStatus.COMPLETE and sidecar != summary:
+        finished = (BagStatus.COMPLETE, BagStatus.DISCARDED)
+        if sidecar is not None and sidecar.status in finished and sidecar != summary:
             problems.append("sidecar and metadata.yaml summaries differ")
-        problems += _check_stages(summary)
+        if summary.status is not BagStatus.DISCARDED:
+            problems += _check_stages(summary)
     return VerifyReport(bag, tuple(problems), info)
 
 

@@ -95,10 +95,11 @@ class EpisodeBagWriter:
         self.counts[topic] += 1
         self.bytes += len(data)
 
-    def close(self, summary: EpisodeSummary, out_dir: Path | None = None) -> EpisodeSummary:
+    def close(self, summary: EpisodeSummary, out_dir: Path | None = None,
+              status: BagStatus = BagStatus.COMPLETE) -> EpisodeSummary:
         """Finish the bag: summary into custom_data and the sidecar, metadata.yaml, index."""
         final = summary.with_outcome(summary.success, summary.score, summary.segments,
-                                     summary.end_ns, BagStatus.COMPLETE,
+                                     summary.end_ns, status,
                                      message_counts=dict(self.counts))
         try:
             self._writer.set_custom_data(CUSTOM_DATA_KEY, final.to_json())

@@ -1,0 +1,48 @@
+"""`craft collect`: record full-stage (or SRP) episodes with parallel graphs."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from craft_ros.grasp_planning import Approach
+from craft_ros.types import EpisodeKind, Split
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the subcommand."""
+    p = sub.add_parser("collect", help="record episodes (one bag each) with W parallel graphs")
+    p.add_argument("--mode", choices=[k.value for k in EpisodeKind], default="full")
+    p.add_argument("--episodes", type=int, required=True, metavar="N")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument("--seed", type=int, default=0, help="first scene seed (default 0)")
+    p.add_argument("--split", choices=[s.value for s in Split], default="train")
+    p.add_argument("--objects", default="", metavar="LIST",
+                   help="comma-separated target objects (default: every seen object)")
+    p.add_argument("--workers", type=int, default=1, metavar="W",
+                   help="parallel graphs, each on its own ROS domain")
+    p.add_argument("--approach", choices=[a.value for a in Approach],
+                   default=Approach.RELAXED_LINEAR.value)
+    p.add_argument("--grasp-cache", type=Path, default=Path("bags/grasp_cache"), metavar="DIR")
+    p.add_argument("--resume", action="store_true", help="add to an existing DIR")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Collect; exit 0 when every worker finished, 1 otherwise."""
+    from craft_cli.collect import CollectConfig, collect
+
+    config = CollectConfig(
+        mode=EpisodeKind(args.mode), episodes=args.episodes, out=args.out, seed=args.seed,
+        split=Split(args.split),
+        objects=tuple(o.strip() for o in args.objects.split(",") if o.strip()),
+        workers=args.workers, approach=Approach(args.approach), grasp_cache=args.grasp_cache,
+        resume=args.resume)
+    summary = collect(config)
+    t = summary["totals"]
+    rate = "-" if t["success_rate"] is None else f"{100 * t['success_rate']:.0f}%"
+    print(f"{t['episodes']}/{t['requested']} episodes, {t['succeeded']} succeeded ({rate}), "
+          f"mean score {t['mean_score']}, {t['discarded']} discarded, {t['wall_s']} s "
+          f"-> {args.out / 'summary.json'}")
+    ok = all(v == "CLEAN" for v in t["worker_exits"].values())
+    return 0 if ok and t["episodes"] >= t["requested"] else 1

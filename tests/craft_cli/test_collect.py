@@ -1,0 +1,110 @@
+"""`craft collect --mode full` end to end with real processes: bags, stages, summary, seeds."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from craft_ros.bags.layout import read_sidecar
+from craft_ros.bags.reader import verify_bag
+from craft_ros.episode import BagStatus
+from craft_ros.types import Stage
+
+pytestmark = pytest.mark.graph
+
+CRAFT = [sys.executable, "-c", "from craft_cli.main import main; main()"]
+
+
+def collect(out: Path, *extra: str, timeout: float = 400) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([*CRAFT, "collect", "--mode", "full", "--out", str(out), *extra],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def two_episodes(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("collect") / "run"
+    result = collect(out, "--episodes", "2", "--seed", "0")
+    assert result.returncode == 0, result.stderr[-3000:]
+    return out
+
+
+def test_every_episode_verifies_with_srp_pip_srp_stages(two_episodes):
+    summary = json.loads((two_episodes / "summary.json").read_text())
+    totals = summary["totals"]
+    assert totals["episodes"] == 2
+    assert totals["worker_exits"] == {"0": "CLEAN"}
+    assert len(summary["episodes"]) >= 2
+    for row in summary["episodes"]:
+        bag = two_episodes / row["bag"]
+        if row["status"] != "complete":
+            continue
+        report = verify_bag(bag)
+        assert report.ok, (row["bag"], report.problems)
+        s = read_sidecar(bag)
+        assert [seg.stage for seg in s.segments] == [Stage.SRP, Stage.PIP, Stage.SRP]
+        assert s.score in (0.0, 0.5, 1.0)
+        assert s.success == (s.score > 0)  # scored 0.5/1 only after a successful lift
+        assert s.instruction
+        assert "planning_s" in s.info and "wall_s" in s.info
+    assert totals["succeeded"] >= 1
+
+
+def test_same_seed_gives_same_scene_plan_and_stages(two_episodes, tmp_path):
+    result = collect(tmp_path / "again", "--episodes", "1", "--seed", "0")
+    assert result.returncode == 0, result.stderr[-3000:]
+    first = json.loads((two_episodes / "summary.json").read_text())["episodes"][0]
+    again = json.loads((tmp_path / "again" / "summary.json").read_text())["episodes"][0]
+    assert first["bag"] == again["bag"]
+    a = read_sidecar(two_episodes / first["bag"])
+    b = read_sidecar(tmp_path / "again" / again["bag"])
+    assert (a.target, a.instruction, a.seed) == (b.target, b.instruction, b.seed)
+    assert a.info["grasp_label"] == b.info["grasp_label"]
+    assert [s.stage for s in a.segments] == [s.stage for s in b.segments]
+    # The sim pauses while planning, so stage timing repeats to within a few physics steps.
+    for sa, sb in zip(a.segments, b.segments, strict=True):
+        assert abs((sa.end_ns - sa.start_ns) - (sb.end_ns - sb.start_ns)) < 0.25e9
+
+
+def test_refuses_to_collect_into_a_directory_with_bags(two_episodes):
+    result = collect(two_episodes, "--episodes", "1")
+    assert result.returncode == 2
+    assert "use --resume" in result.stderr
+    assert result.stderr.strip().count("\n") == 0
+
+
+def test_bad_arguments_are_one_line_errors(tmp_path):
+    result = collect(tmp_path / "x", "--episodes", "1", "--objects", "unicorn")
+    assert result.returncode == 2
+    assert "unknown object 'unicorn'" in result.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_interrupt_keeps_finished_episodes(tmp_path):
+    out = tmp_path / "interrupted"
+    proc = subprocess.Popen([*CRAFT, "collect", "--mode", "full", "--out", str(out),
+                             "--episodes", "5", "--seed", "10"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    index = out / "episodes.jsonl"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and not (index.exists() and index.read_text().strip()):
+        time.sleep(0.5)
+    assert index.exists(), "no episode finished in time"
+    time.sleep(3.0)  # well into the next episode
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=120)
+    summary = json.loads((out / "summary.json").read_text())
+    finished = [r for r in summary["episodes"] if r["status"] == "complete"]
+    assert finished
+    for row in finished:
+        assert verify_bag(out / row["bag"]).ok
+    unfinished = [r for r in summary["episodes"] if r["status"] != "complete"]
+    for row in unfinished:
+        assert read_sidecar(out / row["bag"]).status in (BagStatus.INCOMPLETE,
+                                                         BagStatus.DISCARDED)
+        assert not verify_bag(out / row["bag"]).ok
