@@ -51,7 +51,8 @@ def test_every_episode_verifies_with_srp_pip_srp_stages(two_episodes):
         assert s.score in (0.0, 0.5, 1.0)
         assert s.success == (s.score > 0)  # scored 0.5/1 only after a successful lift
         assert s.instruction
-        assert "planning_s" in s.info and "wall_s" in s.info
+        assert "planning_s" in s.info
+        assert "wall_s" in s.info
     assert totals["succeeded"] >= 1
 
 
