@@ -132,6 +132,9 @@ STAGE = Topic("/craft/stage", "std_msgs/msg/String", LATCHED_QOS, Provider.CRAFT
               "stage tag, one of IDLE | SRP | PIP, published at each transition")
 EPISODE = Topic("/craft/episode", "std_msgs/msg/String", EVENT_QOS, Provider.CRAFT,
                 "episode boundaries: JSON {event: begin|end, ...summary}")
+DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", COMMAND_QOS,
+                    Provider.SIMULATOR, "sim timing, once per sim second: cumulative wall seconds "
+                    "in physics, rendering, publishing, waiting for the recorder, paused")
 SIM_SCENE = Topic("/sim/scene", "std_msgs/msg/String", LATCHED_QOS, Provider.SIM,
                   "ground truth: JSON of the current scene (seed, split, objects, target)")
 SIM_OBJECTS = Topic("/sim/objects", "visualization_msgs/msg/MarkerArray", SENSOR_QOS,
@@ -195,6 +198,7 @@ TOPICS: tuple[Topic, ...] = (
     GRASP_STATUS,
     RECORDER_STATUS,
     RECORDER_PROGRESS,
+    DIAGNOSTICS,
     SIM_SCENE,
     SIM_OBJECTS,
 )

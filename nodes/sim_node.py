@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -105,6 +106,9 @@ class SimNode(Node):
         self.pub_ee = publisher(self, c.EE_POSE)
         self.pub_scene = publisher(self, c.SIM_SCENE)
         self.pub_objects = publisher(self, c.SIM_OBJECTS)
+        self.pub_diag = publisher(self, c.DIAGNOSTICS)
+        self.timing = {"physics": 0.0, "render": 0.0, "publish": 0.0, "recorder_wait": 0.0,
+                       "paused": 0.0}
         self.pub_camera = {}
         for cam in c.CAMERAS:
             color, depth, info, pose = c.camera_topics(cam)
@@ -183,7 +187,9 @@ class SimNode(Node):
                     f"recorder silent for {self.config.recorder_timeout_s:.1f} s; running free")
                 self._recorder_ns = -1
                 return
+            t0 = time.perf_counter()
             executor.spin_once(timeout_sec=0.002)
+            self.timing["recorder_wait"] += time.perf_counter() - t0
 
     def on_gripper(self, msg: Float64) -> None:
         self.world.command_gripper(float(msg.data))
@@ -210,13 +216,16 @@ class SimNode(Node):
 
     def step_once(self) -> None:
         """One physics step and everything due at this step."""
+        t_all, busy0 = time.perf_counter(), self.timing["physics"] + self.timing["render"]
         cfg, world = self.config, self.world
         if self._trajectory is not None:
             t = (self.now_ns - self._trajectory_start_ns) / 1e9
             if t >= 0:
                 q, dq = self._trajectory.sample(t)
                 world.hold_arm(list(q), list(dq))
+        t0 = time.perf_counter()
         world.step()
+        self.timing["physics"] += time.perf_counter() - t0
         self.now_ns += self.step_ns
         now = self.now_ns
         self.pub_clock.publish(Clock(clock=m.to_time(now)))
@@ -231,10 +240,25 @@ class SimNode(Node):
                 for cam in c.CAMERAS:
                     self.publish_camera(cam, now)
             self.publish_objects(now)
+        if step % cfg.physics_hz == 0:
+            self.publish_diagnostics(now)
+        busy = self.timing["physics"] + self.timing["render"] - busy0
+        self.timing["publish"] += time.perf_counter() - t_all - busy
+
+    def publish_diagnostics(self, now: int) -> None:
+        """Cumulative wall time by activity (the collection benchmark reads it from bags)."""
+        values = [KeyValue(key=f"{k}_s", value=f"{v:.6f}") for k, v in self.timing.items()]
+        values.append(KeyValue(key="steps", value=str(self.world.steps)))
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name="sim: timing",
+                                  message="cumulative wall seconds", hardware_id="pybullet",
+                                  values=values)
+        self.pub_diag.publish(DiagnosticArray(header=m.header(now, ""), status=[status]))
 
     def publish_camera(self, cam: str, now: int) -> None:
         """Render one camera and publish its four topics with one stamp."""
+        t0 = time.perf_counter()
         frame = self.world.render(cam)
+        self.timing["render"] += time.perf_counter() - t0
         pub_color, pub_depth, pub_info, pub_pose = self.pub_camera[cam]
         fid = c.optical_frame(cam)
         pub_color.publish(m.rgb_image(frame.rgb, now, fid))
@@ -273,7 +297,9 @@ class SimNode(Node):
         while rclpy.ok():
             try:
                 if self.paused:
+                    t0 = time.perf_counter()
                     executor.spin_once(timeout_sec=0.01)
+                    self.timing["paused"] += time.perf_counter() - t0
                     wall0, sim0 = time.monotonic(), self.now_ns  # pacing restarts on resume
                     continue
                 executor.spin_once(timeout_sec=0.0)

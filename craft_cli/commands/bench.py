@@ -24,6 +24,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="cameras off: the sim runs ~15x real time, stressing message rate")
     r.add_argument("--out", type=Path, default=Path("bags/bench"), help="directory for JSON")
     r.set_defaults(func=run_record)
+    col = bsub.add_parser("collect", help="episodes per wall-minute and the wall-time split")
+    col.add_argument("--mode", choices=["full"], default="full")
+    col.add_argument("--episodes", type=int, default=5)
+    col.add_argument("--seed", type=int, default=500)
+    col.add_argument("--out", type=Path, default=Path("bags/bench"), help="directory for JSON")
+    col.set_defaults(func=run_collect)
 
 
 def write_result(out_dir: Path, name: str, result: dict[str, Any]) -> Path:
@@ -51,4 +57,14 @@ def run_record(args: argparse.Namespace) -> int:
 
     name = "record_nocam" if args.no_cameras else "record"
     write_result(args.out, name, bench_record(args.seconds, cameras=not args.no_cameras))
+    return 0
+
+
+def run_collect(args: argparse.Namespace) -> int:
+    """Run the collection benchmark."""
+    from craft_cli.benchmarks.collect import bench_collect
+    from craft_ros.types import EpisodeKind
+
+    result = bench_collect(EpisodeKind(args.mode), args.episodes, args.seed)
+    write_result(args.out, f"collect_{args.mode}", result)
     return 0
