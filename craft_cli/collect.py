@@ -20,7 +20,7 @@ from craft_ros.grasp_planning import Approach
 from craft_ros.grasps import AnnotationParams, GraspCache
 from craft_ros.types import EpisodeKind, Split
 from launch_py.description import LaunchDescription
-from launch_py.graphs import collect_full_graph
+from launch_py.graphs import collect_full_graph, collect_srp_graph
 from launch_py.launcher import ExitReason, Launcher
 
 
@@ -70,7 +70,8 @@ def worker_graph(config: CollectConfig, w: int, done_ids: tuple[str, ...]) -> La
         "approach": config.approach.value, "grasp_cache": str(config.grasp_cache.resolve()),
         "done_ids": list(done_ids),
     }
-    desc = collect_full_graph(str(config.out.resolve()), **task)
+    make = collect_full_graph if config.mode is EpisodeKind.FULL else collect_srp_graph
+    desc = make(str(config.out.resolve()), **task)
     sim: dict[str, Any] = {"cameras_enabled": config.cameras}
     if config.objects:
         pool = {o.name for o in objects_in(ObjectSet.SEEN)} | set(config.objects)
@@ -153,7 +154,8 @@ def collect(config: CollectConfig, echo: TextIO = sys.stderr) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     done_ids = tuple(b.name for b in existing
                      if (b / SIDECAR).exists() and read_sidecar(b).status is BagStatus.COMPLETE)
-    ensure_labels(config, echo)
+    if config.mode is EpisodeKind.FULL:
+        ensure_labels(config, echo)
     launchers = [Launcher(worker_graph(config, w, done_ids), log_dir=out / "logs" / f"worker{w}")
                  for w in range(min(config.workers, config.episodes))]
     stop = threading.Event()

@@ -8,6 +8,7 @@ corrected for the fact that a camera sees only the near side of an object.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol
@@ -191,3 +192,43 @@ class ColourGeometryDetector:
         h = expected_height(obj)
         size = abs(height - h) / max(h, 0.01)
         return math.exp(-(chroma / 0.06) ** 2 - (bright / 0.35) ** 2 - (size / 0.5) ** 2)
+
+
+def target_from_instruction(instruction: str) -> CatalogObject | None:
+    """The catalog object an instruction names (by its colour and noun), if exactly one."""
+    text = f" {instruction.lower()} "
+    hits = [o for o in CATALOG if f" {o.label} " in text]
+    if len(hits) == 1:
+        return hits[0]
+    # Prefer the longest label when one contains another ("lego brick" vs "brick").
+    hits.sort(key=lambda o: -len(o.label))
+    return hits[0] if hits and (len(hits) == 1 or len(hits[0].label) > len(hits[1].label)) else None
+
+
+@dataclass(frozen=True)
+class DetectionReport:
+    """What the detector node publishes on /craft/detection for every table frame."""
+
+    stamp_ns: int
+    target: str  # catalog name of the instructed object ("" if the instruction names none)
+    found: bool
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    confidence: float = 0.0
+    box: tuple[int, int, int, int] = (0, 0, 0, 0)
+    reason: str = ""
+
+    def to_json(self) -> str:
+        """Compact JSON."""
+        return json.dumps({"stamp_ns": self.stamp_ns, "target": self.target,
+                           "found": self.found, "position": list(self.position),
+                           "confidence": self.confidence, "box": list(self.box),
+                           "reason": self.reason}, sort_keys=True)
+
+    @staticmethod
+    def from_json(text: str) -> DetectionReport:
+        """Parse to_json output (ValueError on malformed input)."""
+        d = json.loads(text)
+        p, b = d["position"], d["box"]
+        return DetectionReport(int(d["stamp_ns"]), str(d["target"]), bool(d["found"]),
+                               (float(p[0]), float(p[1]), float(p[2])), float(d["confidence"]),
+                               (int(b[0]), int(b[1]), int(b[2]), int(b[3])), str(d["reason"]))

@@ -52,11 +52,28 @@ def collect_full_graph(out_dir: str = "bags", **task: object) -> LaunchDescripti
     ))
 
 
+def collect_srp_graph(out_dir: str = "bags", **task: object) -> LaunchDescription:
+    """SRP-only collection from perception: sim, recorder, detector, sampler, planner (depth
+    scene), task manager. No node but the sim touches /sim/... ground truth."""
+    seed = int(task.get("first_seed", 0))  # type: ignore[call-overload]
+    return LaunchDescription("collect_srp", (
+        *sim_graph().nodes,
+        NodeSpec("nodes.recorder_node", "recorder", parameters={"out_dir": out_dir}),
+        NodeSpec("nodes.detector_node", "detector"),
+        NodeSpec("nodes.approach_sampler_node", "approach_sampler", parameters={"seed": seed}),
+        NodeSpec("nodes.planner_node", "planner",
+                 parameters={"seed": seed, "scene_source": "depth"}),
+        NodeSpec("nodes.task_manager_node", "task_manager",
+                 parameters={**task, "kind": "srp"}),
+    ))
+
+
 GRAPHS: dict[str, Callable[[], LaunchDescription]] = {
     "sim": sim_graph,
     "record": record_graph,
     "recorder": recorder_graph,
     "collect_full": collect_full_graph,
+    "collect_srp": collect_srp_graph,
 }
 
 

@@ -142,6 +142,18 @@ SIM_OBJECTS = Topic("/sim/objects", "visualization_msgs/msg/MarkerArray", SENSOR
                     BASE_FRAME)
 
 
+TARGET = Topic("/craft/target", "geometry_msgs/msg/PointStamped", SENSOR_QOS, Provider.CRAFT,
+               "detected target position (object centre estimate), only when found",
+               BASE_FRAME)
+DETECTION = Topic("/craft/detection", "std_msgs/msg/String", SENSOR_QOS, Provider.CRAFT,
+                  "detector report per table frame: JSON {target, found, position, "
+                  "confidence, box, reason}")
+APPROACH_REQUEST = Topic("/craft/approach/request", "std_msgs/msg/String", EVENT_QOS,
+                         Provider.CRAFT, "ask the sampler for an approach pose: JSON "
+                         "{request_id, after_ns}")
+APPROACH_RESULT = Topic("/craft/approach/result", "std_msgs/msg/String", EVENT_QOS,
+                        Provider.CRAFT, "sampled approach: JSON {request_id, ok, pose, q, "
+                        "reason}")
 RECORDER_STATUS = Topic("/craft/recorder/status", "std_msgs/msg/String", LATCHED_QOS,
                         Provider.CRAFT, "recorder state: JSON {state: idle|recording|error, "
                         "episode_id, bag, reason}", record=False)
@@ -196,6 +208,10 @@ TOPICS: tuple[Topic, ...] = (
     MOTION_STATUS,
     GRASP_REQUEST,
     GRASP_STATUS,
+    TARGET,
+    DETECTION,
+    APPROACH_REQUEST,
+    APPROACH_RESULT,
     RECORDER_STATUS,
     RECORDER_PROGRESS,
     DIAGNOSTICS,

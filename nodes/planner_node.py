@@ -41,6 +41,7 @@ from craft_ros.trajectory import JointTrajectory
 from msgs_py import contract as c
 from nodes.arm import ArmInterface
 from nodes.common import LoopNode, declare_config, main_for, publisher, subscription
+from nodes.depth_scene import DepthScene
 from nodes.scene_sources import GroundTruthScene, SceneSource
 
 
@@ -88,7 +89,7 @@ class PlannerNode(LoopNode):
     def _make_scene_source(self) -> SceneSource:
         if self.config.scene_source is SceneSourceKind.GROUND_TRUTH:
             return GroundTruthScene(self)
-        raise ConfigError("scene_source=depth is not available yet")
+        return DepthScene(self, lambda: self.arm.q)
 
     def on_request(self, msg: String) -> None:
         try:

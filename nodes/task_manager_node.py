@@ -12,6 +12,7 @@ discarded and retried with another grasp.
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -43,7 +44,7 @@ from craft_ros.types import EpisodeKind, Split, Stage
 from craft_ros.workspace import TRAY
 from msgs_py import contract as c
 from msgs_py.contract import GRIPPER_OPEN_WIDTH
-from msgs_py.messages import json_string
+from msgs_py.messages import json_string, pose_of
 from nodes.arm import ArmInterface
 from nodes.common import LoopNode, declare_config, main_for, publisher, subscription
 from nodes.scene_sources import GroundTruthScene
@@ -68,14 +69,16 @@ class TaskManagerConfig:
     recorder_timeout_s: float = 30.0
     max_scenes_factor: int = 4  # give up after episodes * this many scenes
     done_ids: tuple[str, ...] = ()  # episodes already recorded (resume): counted, not redone
+    reach_tolerance_m: float = 0.01  # SRP success: TCP within this of the sampled pose
+    reach_tolerance_deg: float = 5.0
 
     def __post_init__(self) -> None:
         if self.episodes < 0 or self.first_seed < 0 or self.seed_stride < 1:
             raise ConfigError("need episodes >= 0, first_seed >= 0 and seed_stride >= 1")
         if self.max_retries < 0:
             raise ConfigError(f"max_retries must be >= 0, got {self.max_retries}")
-        if self.kind is not EpisodeKind.FULL:
-            raise ConfigError(f"kind={self.kind.value} needs the SRP graph (detector, sampler)")
+        if not 0 < self.reach_tolerance_m < 0.1 or not 0 < self.reach_tolerance_deg < 45:
+            raise ConfigError("reach tolerances must be in (0, 0.1) m and (0, 45) deg")
 
 
 class EpisodeFailedError(CraftError):
@@ -97,7 +100,13 @@ class TaskManagerNode(LoopNode):
         super().__init__("task_manager")
         self.config = declare_config(self, TaskManagerConfig)
         self.arm = ArmInterface(self)
-        self.truth = GroundTruthScene(self)
+        # Ground truth only for full-stage episodes in simulation; SRP uses perception alone.
+        self.truth = GroundTruthScene(self) if self.config.kind is EpisodeKind.FULL else None
+        self.ee: Pose | None = None
+        subscription(self, c.EE_POSE, self.on_ee_pose)
+        self.approaches: dict[str, dict[str, Any]] = {}
+        subscription(self, c.APPROACH_RESULT, self.on_approach)
+        self.pub_approach = publisher(self, c.APPROACH_REQUEST)
         self.pub_stage = publisher(self, c.STAGE)
         self.pub_instruction = publisher(self, c.INSTRUCTION)
         self.pub_episode = publisher(self, c.EPISODE)
@@ -133,6 +142,13 @@ class TaskManagerNode(LoopNode):
             self.get_logger().error(str(e))
             return
         self.grasps[status.request_id] = status
+
+    def on_ee_pose(self, msg: Any) -> None:
+        self.ee = pose_of(msg)
+
+    def on_approach(self, msg: String) -> None:
+        d = json.loads(msg.data)
+        self.approaches[str(d.get("request_id"))] = d
 
     def on_recorder_status(self, msg: String) -> None:
         self.recorder = json.loads(msg.data)
@@ -171,8 +187,12 @@ class TaskManagerNode(LoopNode):
         return status
 
     def wait_settled(self, after_ns: int) -> None:
-        """Wait for ground truth stamped after the objects had time to come to rest."""
-        self.spin_until(lambda: self.truth.stamp_ns > after_ns, 60.0, "objects to settle")
+        """Wait until the objects had time to come to rest after a reset."""
+        truth = self.truth
+        if truth is None:
+            self.spin_until(lambda: self.now_ns() > after_ns, 60.0, "objects to settle")
+        else:
+            self.spin_until(lambda: truth.stamp_ns > after_ns, 60.0, "objects to settle")
 
     def call_reset(self, seed: int) -> dict[str, Any]:
         """Reset the sim to the scene of (seed, split); the scene JSON."""
@@ -216,6 +236,9 @@ class TaskManagerNode(LoopNode):
 
     def run_scene(self, seed: int) -> bool:
         """One scene: plan, then up to 1 + max_retries attempts; True once one is recorded."""
+        if self.truth is None:
+            return self.run_srp_scene(seed)
+        truth = self.truth
         cfg = self.config
         rng = np.random.default_rng([seed, cfg.split.stream, 7])
         for attempt in range(cfg.max_retries + 1):
@@ -227,7 +250,7 @@ class TaskManagerNode(LoopNode):
             t0 = time.perf_counter()
             try:
                 with self.arm.paused():
-                    plan = plan_grasp(self.labels_of(target), target, self.truth.object_poses(),
+                    plan = plan_grasp(self.labels_of(target), target, truth.object_poses(),
                                       self.arm.current(), rng)
             except GraspPlanningError as e:
                 self.counts["no_grasp"] += 1
@@ -243,6 +266,66 @@ class TaskManagerNode(LoopNode):
                 return True
         self.get_logger().warning(f"seed {seed}: gave up after {cfg.max_retries + 1} attempts")
         return False
+
+    def run_srp_scene(self, seed: int) -> bool:
+        """An SRP-only episode from perception: detect, sample an approach pose, reach it.
+
+        Only the target's name comes from the reset (an operator would say it); its position
+        comes from the detector, the obstacles from depth.
+        """
+        cfg = self.config
+        rng = np.random.default_rng([seed, cfg.split.stream, 7])
+        scene = self.call_reset(seed)
+        settled = int(scene["stamp_ns"]) + int(cfg.settle_s * 1e9)
+        target = str(scene["target"])
+        summary = EpisodeSummary(self.episode_id(seed, 0), cfg.kind, seed, cfg.split, target,
+                                 instruction_for(target, rng), info={"approach": "sampled"})
+        self.begin(summary)  # publishes the instruction the detector needs
+        self.wait_settled(settled)
+        timings = Timings()
+        t0 = time.perf_counter()
+        rid = self.next_id()
+        self.pub_approach.publish(String(data=json.dumps(
+            {"request_id": rid, "after_ns": settled, "seed": seed})))
+        self.spin_until(lambda: rid in self.approaches, 60.0, f"approach {rid}")
+        result = self.approaches[rid]
+        timings.planning_s += time.perf_counter() - t0
+        if not result.get("ok"):
+            self.counts["discarded"] += 1
+            self.end(summary, None, None, discarded=str(result.get("reason")))
+            self.get_logger().warning(f"{summary.episode_id}: {result.get('reason')}; discarded")
+            return False
+        pose = Pose(tuple(result["pose"]["position"]), tuple(result["pose"]["orientation"]))
+        try:
+            self.move(MotionKind.FREE, pose, timings, joint_goal=tuple(result["q"]))
+        except EpisodeFailedError as e:
+            self.counts["discarded"] += 1
+            self.end(summary, None, None, discarded=str(e), planning_s=timings.planning_s)
+            return False
+        self.sleep_sim(0.1)
+        pos_err, ang_err = self.reach_error(pose)
+        success = (pos_err <= cfg.reach_tolerance_m
+                   and ang_err <= math.radians(cfg.reach_tolerance_deg))
+        timings.phases["approach"] = time.perf_counter() - t0
+        self.counts["episodes"] += 1
+        self.counts["succeeded"] += int(success)
+        self.end(summary, success, None, reach_error_m=round(pos_err, 5),
+                 reach_error_deg=round(math.degrees(ang_err), 3),
+                 target_estimate=result["target"], approach_distance=result["distance"],
+                 planning_s=round(timings.planning_s, 4),
+                 wall_s={k: round(v, 3) for k, v in timings.phases.items()})
+        self.get_logger().info(f"{summary.episode_id}: reached the approach pose within "
+                               f"{pos_err * 100:.2f} cm / {math.degrees(ang_err):.2f} deg")
+        return True
+
+    def reach_error(self, goal: Pose) -> tuple[float, float]:
+        """Position (m) and orientation (rad) error of the measured TCP from a goal."""
+        if self.ee is None:
+            return float("inf"), float("inf")
+        d = goal.inverse() * self.ee
+        pos = float(np.linalg.norm(d.position))
+        ang = 2 * math.acos(min(1.0, abs(d.orientation[3])))
+        return pos, ang
 
     def begin(self, summary: EpisodeSummary) -> None:
         """Announce the episode and wait until the recorder records it."""
@@ -270,14 +353,16 @@ class TaskManagerNode(LoopNode):
         """Record one attempt; False if it was discarded (a motion failed)."""
         self.begin(summary)
         t_start = time.perf_counter()
-        z0 = self.truth.object_poses()[plan.target].position[2]
+        assert self.truth is not None
+        truth = self.truth
+        z0 = truth.object_poses()[plan.target].position[2]
         try:
             self.approach(plan, timings)
             timings.phases["approach"] = time.perf_counter() - t_start
             t1 = time.perf_counter()
             self.set_stage(Stage.PIP)
             grasp = self.grasp(plan)
-            lifted = self.truth.object_poses()[plan.target].position[2] - z0
+            lifted = truth.object_poses()[plan.target].position[2] - z0
             success = grasp.grasped and lifted >= LIFT_SUCCESS_M
             self.set_stage(Stage.SRP)
             timings.phases["grasp"] = time.perf_counter() - t1
@@ -329,6 +414,7 @@ class TaskManagerNode(LoopNode):
         except EpisodeFailedError as e:
             self.get_logger().warning(f"transfer: {e}")
         self.arm.gripper(GRIPPER_OPEN_WIDTH, 0.8)
+        assert self.truth is not None
         x, y, z = self.truth.object_poses()[plan.target].position
         if TRAY.contains(x, y, z):
             return 1.0

@@ -30,6 +30,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     col.add_argument("--seed", type=int, default=500)
     col.add_argument("--out", type=Path, default=Path("bags/bench"), help="directory for JSON")
     col.set_defaults(func=run_collect)
+    det = bsub.add_parser("detect", help="detector 3-D error against ground truth")
+    det.add_argument("--scenes", type=int, default=200)
+    det.add_argument("--splits", default="test,zeroshot", help="comma-separated splits")
+    det.add_argument("--out", type=Path, default=Path("bags/bench"), help="directory for JSON")
+    det.set_defaults(func=run_detect)
 
 
 def write_result(out_dir: Path, name: str, result: dict[str, Any]) -> Path:
@@ -67,4 +72,15 @@ def run_collect(args: argparse.Namespace) -> int:
 
     result = bench_collect(EpisodeKind(args.mode), args.episodes, args.seed)
     write_result(args.out, f"collect_{args.mode}", result)
+    return 0
+
+
+def run_detect(args: argparse.Namespace) -> int:
+    """Run the detector benchmark on each split."""
+    from craft_ros.types import Split
+    from sim_bridge.detect_eval import evaluate_detector
+
+    results = {s: evaluate_detector(args.scenes, Split(s.strip()))
+               for s in args.splits.split(",") if s.strip()}
+    write_result(args.out, "detect", {"benchmark": "detect", "splits": results})
     return 0
