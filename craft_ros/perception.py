@@ -74,15 +74,6 @@ def expected_height(obj: CatalogObject) -> float:
     return hi[2] - lo[2]
 
 
-def expected_radius(obj: CatalogObject) -> float:
-    """Half the larger horizontal extent of the resting object."""
-    lo, hi = obj.bounds()
-    dims = sorted([hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]])
-    if obj.shape.value == "capsule":
-        return (2 * obj.size[0] + obj.size[1]) / 2
-    return max(hi[0] - lo[0], hi[1] - lo[1], dims[1]) / 2
-
-
 def expected_length(obj: CatalogObject) -> float:
     """Longest horizontal extent of the resting object."""
     lo, hi = obj.bounds()
@@ -117,23 +108,22 @@ class ColourGeometryDetector:
     min_confidence: float = 0.35
     view_correction: float = 0.5  # fraction of the radius the centre lies behind the surface
 
-    def blobs(self, depth: NDArray[np.float32], k: FloatArray,
-              camera: Pose) -> tuple[FloatArray, NDArray[np.int32], int]:
-        """Points, connected-component labels of the above-table mask, and their count."""
+    def above_table(self, depth: NDArray[np.float32], k: FloatArray,
+                    camera: Pose) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """Base-frame points of every pixel, and the mask of those standing out of the table
+        inside the workspace."""
         pts = back_project(depth, k, camera)
         ws = self.workspace
         with np.errstate(invalid="ignore"):
             mask = ((pts[..., 0] > ws.x[0]) & (pts[..., 0] < ws.x[1])
                     & (pts[..., 1] > ws.y[0]) & (pts[..., 1] < ws.y[1])
                     & (pts[..., 2] > ws.z[0]) & (pts[..., 2] < ws.z[1]))
-        n, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
-        return pts, labels.astype(np.int32), int(n)
+        return pts, mask
 
     def detect(self, rgb: NDArray[np.uint8], depth: NDArray[np.float32], k: FloatArray,
                camera: Pose, target: CatalogObject) -> Detection | NoDetection:
         """Find target; NoDetection with the reason otherwise."""
-        pts, labels, n = self.blobs(depth, k, camera)
-        above = labels > 0
+        pts, above = self.above_table(depth, k, camera)
         if not above.any():
             return NoDetection("nothing stands out of the table in the workspace")
         # Per-pixel likeness to the target's colour, among pixels above the table; blobs of
@@ -177,21 +167,11 @@ class ColourGeometryDetector:
         view[2] = 0.0
         norm = float(np.linalg.norm(view))
         if norm > 1e-6:
-            centre = centre + view / norm * self.view_correction * expected_radius(target)
+            centre = centre + view / norm * self.view_correction * expected_length(target) / 2
         centre[2] = h_want / 2
         box = (int(us.min()), int(vs.min()), int(us.max()) + 1, int(vs.max()) + 1)
         return Detection(box, (float(centre[0]), float(centre[1]), float(centre[2])),
                          float(conf), int(sel.sum()))
-
-    @staticmethod
-    def _match(colour: FloatArray, height: float, want: FloatArray,
-               obj: CatalogObject) -> float:
-        """Similarity in (0, 1] of a blob to an object's colour and height."""
-        chroma = float(np.linalg.norm(colour[:3] - want[:3]))
-        bright = abs(float(colour[3] - want[3])) / 255
-        h = expected_height(obj)
-        size = abs(height - h) / max(h, 0.01)
-        return math.exp(-(chroma / 0.06) ** 2 - (bright / 0.35) ** 2 - (size / 0.5) ** 2)
 
 
 def target_from_instruction(instruction: str) -> CatalogObject | None:
