@@ -144,6 +144,40 @@ def summarize(out: Path, config: CollectConfig, wall_s: float,
     return {"arguments": args, "totals": totals, "episodes": rows}
 
 
+def run_workers(launchers: list[Launcher], out: Path, total: int,
+                echo: TextIO) -> dict[int, ExitReason]:
+    """Run worker graphs until each ends (or Ctrl-C), showing progress from out's index."""
+    stop = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    t0 = time.monotonic()
+    exits: dict[int, ExitReason] = {}
+    last: list[str] = []
+    try:
+        for launcher in launchers:
+            launcher.start()
+        while len(exits) < len(launchers) and not stop.is_set():
+            for w, launcher in enumerate(launchers):
+                if w not in exits:
+                    reason = launcher.poll()
+                    if reason is not None:
+                        exits[w] = reason
+                        launcher.shutdown()
+            _progress(_episodes(out), total, t0, echo, last)
+            time.sleep(0.5)
+    finally:
+        for w, launcher in enumerate(launchers):
+            if w not in exits:
+                launcher.shutdown()
+                exits[w] = ExitReason.INTERRUPTED
+        for s, h in previous.items():
+            signal.signal(s, h)
+        echo.write("\n")
+    for w, launcher in enumerate(launchers):
+        if exits[w] in (ExitReason.NODE_FAILED, ExitReason.CONFIG):
+            print("\n".join(launcher.events[-3:]), file=echo)
+    return exits
+
+
 def collect(config: CollectConfig, echo: TextIO = sys.stderr) -> dict[str, Any]:
     """Run the collection; Ctrl-C stops it and keeps every finished episode."""
     out = config.out
@@ -158,36 +192,10 @@ def collect(config: CollectConfig, echo: TextIO = sys.stderr) -> dict[str, Any]:
         ensure_labels(config, echo)
     launchers = [Launcher(worker_graph(config, w, done_ids), log_dir=out / "logs" / f"worker{w}")
                  for w in range(min(config.workers, config.episodes))]
-    stop = threading.Event()
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    print(f"collecting {config.episodes} {config.mode.value} episodes with "
+          f"{len(launchers)} worker(s) into {out}", file=echo)
     t0 = time.monotonic()
-    exits: dict[int, ExitReason] = {}
-    last: list[str] = []
-    try:
-        for launcher in launchers:
-            launcher.start()
-        print(f"collecting {config.episodes} {config.mode.value} episodes with "
-              f"{len(launchers)} worker(s) into {out}", file=echo)
-        while len(exits) < len(launchers) and not stop.is_set():
-            for w, launcher in enumerate(launchers):
-                if w not in exits:
-                    reason = launcher.poll()
-                    if reason is not None:
-                        exits[w] = reason
-                        launcher.shutdown()
-            _progress(_episodes(out), config.episodes, t0, echo, last)
-            time.sleep(0.5)
-    finally:
-        for w, launcher in enumerate(launchers):
-            if w not in exits:
-                launcher.shutdown()
-                exits[w] = ExitReason.INTERRUPTED
-        for s, h in previous.items():
-            signal.signal(s, h)
-        echo.write("\n")
+    exits = run_workers(launchers, out, config.episodes, echo)
     summary = summarize(out, config, time.monotonic() - t0, exits)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    for w, launcher in enumerate(launchers):
-        if exits[w] is ExitReason.NODE_FAILED or exits[w] is ExitReason.CONFIG:
-            print("\n".join(launcher.events[-3:]), file=echo)
     return summary

@@ -21,6 +21,7 @@ COMMANDS = (
     "craft_cli.commands.mix",
     "craft_cli.commands.segment",
     "craft_cli.commands.collect",
+    "craft_cli.commands.eval",
 )
 
 

@@ -179,4 +179,6 @@ def segments_from_transitions(transitions: list[tuple[int, Stage]], start_ns: in
 
 def expected_stages(kind: EpisodeKind) -> tuple[Stage, ...]:
     """Stage sequence an episode of this kind must show."""
+    if kind is EpisodeKind.EVAL:
+        return ()
     return (Stage.SRP, Stage.PIP, Stage.SRP) if kind is EpisodeKind.FULL else (Stage.SRP,)

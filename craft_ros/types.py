@@ -18,6 +18,7 @@ class EpisodeKind(StrEnum):
 
     FULL = "full"  # SRP, PIP, SRP
     SRP = "srp"  # SRP only, ends at the approach pose
+    EVAL = "eval"  # a policy evaluation trial (stages untagged)
 
 
 class Split(StrEnum):

@@ -68,6 +68,19 @@ def collect_srp_graph(out_dir: str = "bags", **task: object) -> LaunchDescriptio
     ))
 
 
+def eval_graph(out_dir: str = "bags", checkpoint: str = "",
+               **evaluator: object) -> LaunchDescription:
+    """Closed-loop evaluation: sim, recorder, planner (near init only), policy, evaluator."""
+    seed = int(evaluator.get("first_seed", 0))  # type: ignore[call-overload]
+    return LaunchDescription("eval", (
+        *sim_graph().nodes,
+        NodeSpec("nodes.recorder_node", "recorder", parameters={"out_dir": out_dir}),
+        NodeSpec("nodes.planner_node", "planner", parameters={"seed": seed}),
+        NodeSpec("nodes.policy_node", "policy", parameters={"checkpoint": checkpoint}),
+        NodeSpec("nodes.evaluator_node", "evaluator", parameters=dict(evaluator)),
+    ))
+
+
 GRAPHS: dict[str, Callable[[], LaunchDescription]] = {
     "sim": sim_graph,
     "record": record_graph,

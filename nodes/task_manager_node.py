@@ -96,12 +96,15 @@ class Timings:
 class TaskManagerNode(LoopNode):
     """Runs the episodes of one collection worker."""
 
-    def __init__(self) -> None:
-        super().__init__("task_manager")
-        self.config = declare_config(self, TaskManagerConfig)
+    def __init__(self, node_name: str = "task_manager",
+                 config_type: type[Any] = TaskManagerConfig) -> None:
+        super().__init__(node_name)
+        self.config = declare_config(self, config_type)
         self.arm = ArmInterface(self)
-        # Ground truth only for full-stage episodes in simulation; SRP uses perception alone.
-        self.truth = GroundTruthScene(self) if self.config.kind is EpisodeKind.FULL else None
+        # Ground truth for full-stage episodes and for the evaluation referee (simulation
+        # only); SRP episodes use perception alone.
+        kind = getattr(self.config, "kind", EpisodeKind.EVAL)
+        self.truth = GroundTruthScene(self) if kind is not EpisodeKind.SRP else None
         self.ee: Pose | None = None
         subscription(self, c.EE_POSE, self.on_ee_pose)
         self.approaches: dict[str, dict[str, Any]] = {}
@@ -121,7 +124,7 @@ class TaskManagerNode(LoopNode):
         self.set_params = self.create_client(SetParameters, "/sim/set_parameters")
         self.reset = self.create_client(Trigger, c.SIM_RESET.name)
         self.labels: dict[str, tuple[Grasp, ...]] = {}
-        self.cache = GraspCache(self.config.grasp_cache)
+        self.cache = GraspCache(getattr(self.config, "grasp_cache", "bags/grasp_cache"))
         self.stage = Stage.IDLE
         self.counts = {"episodes": 0, "succeeded": 0, "discarded": 0, "no_grasp": 0}
         self._request = 0

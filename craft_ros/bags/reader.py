@@ -23,6 +23,7 @@ from craft_ros.episode import (
     Segment,
     expected_stages,
 )
+from craft_ros.types import EpisodeKind
 from msgs_py import contract as c
 
 # Topics whose messages start with a std_msgs/Header or a Time (stamp at CDR offset 4).
@@ -194,7 +195,7 @@ def verify_bag(bag: Path, required: tuple[str, ...] = REQUIRED_TOPICS) -> Verify
         finished = (BagStatus.COMPLETE, BagStatus.DISCARDED)
         if sidecar is not None and sidecar.status in finished and sidecar != summary:
             problems.append("sidecar and metadata.yaml summaries differ")
-        if summary.status is not BagStatus.DISCARDED:
+        if summary.status is not BagStatus.DISCARDED and summary.kind is not EpisodeKind.EVAL:
             problems += _check_stages(summary)
     return VerifyReport(bag, tuple(problems), info)
 

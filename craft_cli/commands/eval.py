@@ -1,0 +1,38 @@
+"""`craft eval RUN`: closed-loop trials of a trained policy, scored as in the paper."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from craft_ros.types import Split
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the subcommand."""
+    p = sub.add_parser("eval", help="closed-loop evaluation of a trained policy")
+    p.add_argument("run", type=Path, help="training run directory (or a .pt checkpoint)")
+    p.add_argument("--split", choices=[s.value for s in Split], default="test")
+    p.add_argument("--init", choices=["random", "near"], default="random")
+    p.add_argument("--trials", type=int, default=10)
+    p.add_argument("--objects", default="", metavar="LIST")
+    p.add_argument("--out", type=Path, default=None, help="default: RUN/eval_SPLIT_INIT")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--max-trial-s", type=float, default=20.0, help="sim seconds per trial")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Evaluate and print the table."""
+    from craft_cli.evaluate import EvalConfig, evaluate, format_report
+
+    out = args.out or (args.run / f"eval_{args.split}_{args.init}")
+    config = EvalConfig(run=args.run, split=Split(args.split), init=args.init,
+                        trials=args.trials, out=out, seed=args.seed,
+                        objects=tuple(o.strip() for o in args.objects.split(",") if o.strip()),
+                        workers=args.workers, max_trial_s=args.max_trial_s)
+    report = evaluate(config)
+    print(format_report(report))
+    print(f"report: {out / 'eval_report.json'}")
+    return 0 if all(v == "CLEAN" for v in report["worker_exits"].values()) else 1

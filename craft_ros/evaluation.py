@@ -1,0 +1,87 @@
+"""Scoring closed-loop trials: the paper's score, failure classes, and confidence intervals."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+from numpy.typing import NDArray
+
+from craft_ros.workspace import TRAY
+
+FloatArray = NDArray[np.float64]
+LIFT_M = 0.05
+NEAR_M = 0.10
+
+
+class Outcome(StrEnum):
+    """How a trial ended (the paper's failure analysis classes, plus success)."""
+
+    SUCCESS = "success"  # target lifted >= 5 cm (score 1 placed in the box, 0.5 dropped)
+    WRONG_OBJECT = "wrong_object"  # another object was lifted or pushed away
+    INACCURATE_GRASP = "inaccurate_grasp_pose"  # reached and closed on the target, no lift
+    STUCK = "stuck"  # reached the target but never closed, or barely moved at all
+    NOT_LOCATED = "target_not_located"  # never came within 10 cm of the target
+
+
+@dataclass(frozen=True)
+class TrialTrace:
+    """What the referee saw during one trial (ground truth, sampled over time)."""
+
+    target: str
+    ee: FloatArray  # (T, 3) TCP positions
+    gripper: FloatArray  # (T,) fingertip opening
+    objects: Mapping[str, FloatArray]  # name -> (T, 3) positions
+
+
+def score_trial(trace: TrialTrace) -> tuple[float, Outcome, dict[str, float]]:
+    """The paper's score (1 / 0.5 / 0), the outcome class, and the numbers behind it."""
+    tgt = trace.objects[trace.target]
+    lift = float(np.max(tgt[:, 2] - tgt[0, 2]))
+    x, y, z = (float(v) for v in tgt[-1])
+    closest = float(np.min(np.linalg.norm(trace.ee - tgt, axis=1)))
+    closed = bool(np.any(trace.gripper < 0.07))
+    path = float(np.sum(np.linalg.norm(np.diff(trace.ee, axis=0), axis=1)))
+    disturbed = max((float(max(np.max(p[:, 2] - p[0, 2]),
+                               np.linalg.norm(p[-1, :2] - p[0, :2])))
+                     for n, p in trace.objects.items() if n != trace.target), default=0.0)
+    facts = {"lift_m": lift, "closest_m": closest, "path_m": path, "other_moved_m": disturbed}
+    if lift >= LIFT_M:
+        return (1.0 if TRAY.contains(x, y, z) else 0.5), Outcome.SUCCESS, facts
+    if disturbed > LIFT_M:
+        return 0.0, Outcome.WRONG_OBJECT, facts
+    if closest > NEAR_M:
+        return 0.0, (Outcome.STUCK if path < 0.05 else Outcome.NOT_LOCATED), facts
+    return 0.0, (Outcome.INACCURATE_GRASP if closed else Outcome.STUCK), facts
+
+
+def wilson_interval(successes: float, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95% Wilson score interval of a success proportion (successes may be fractional)."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def summarize_trials(rows: Sequence[Mapping[str, object]]) -> dict[str, object]:
+    """Per-object and overall success, mean score and failure classes of trial rows
+    (each with "object", "success", "score", "outcome")."""
+    def block(sel: Sequence[Mapping[str, object]]) -> dict[str, object]:
+        n = len(sel)
+        k = sum(1 for r in sel if r["success"])
+        lo, hi = wilson_interval(k, n)
+        scores = [float(r["score"]) for r in sel]  # type: ignore[arg-type]
+        return {"trials": n, "successes": k, "success_rate": k / n if n else None,
+                "ci95": [lo, hi], "mean_score": sum(scores) / n if n else None}
+
+    objects = sorted({str(r["object"]) for r in rows})
+    outcomes = {o.value: sum(1 for r in rows if r["outcome"] == o.value) for o in Outcome}
+    return {"overall": block(rows),
+            "per_object": {o: block([r for r in rows if r["object"] == o]) for o in objects},
+            "outcomes": outcomes}
