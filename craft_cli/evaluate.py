@@ -79,7 +79,7 @@ def evaluate(config: EvalConfig, echo: TextIO = sys.stderr) -> dict[str, Any]:
           f"(init {config.init}) with {n_workers} worker(s)", file=echo)
     t0 = time.monotonic()
     exits = run_workers(launchers, out, config.trials, echo)
-    rows = []
+    rows: list[dict[str, Any]] = []
     for bag in list_bags(out):
         s = read_sidecar(bag)
         if s.status is not BagStatus.COMPLETE:
