@@ -22,6 +22,7 @@ COMMANDS = (
     "craft_cli.commands.segment",
     "craft_cli.commands.collect",
     "craft_cli.commands.eval",
+    "craft_cli.commands.experiment",
 )
 
 

@@ -1,36 +1,28 @@
-"""`craft demo`: the main job end to end on the embedded PyBullet sim."""
+"""`craft demo`: the main job end to end on the embedded PyBullet sim (configs/demo.yaml)."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from craft_ros.bags.errors import BagError
+DEMO_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "demo.yaml"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the subcommand."""
-    p = sub.add_parser("demo", help="run the main job end to end on the PyBullet sim")
-    p.add_argument("--out", type=Path, default=Path("bags/demo"), help="output directory")
-    p.add_argument("--seconds", type=float, default=3.0, help="sim seconds per episode")
+    p = sub.add_parser("demo", help="collect, mix, train and evaluate on the PyBullet sim")
+    p.add_argument("--out", type=Path, default=Path("bags/demo"),
+                   help="output directory (an existing one is resumed)")
+    p.add_argument("--config", type=Path, default=DEMO_CONFIG)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Record a scripted episode through the real graph, verify it, draw its contact sheet."""
-    from craft_cli.benchmarks.record import record_episode
-    from craft_cli.commands.bag import format_info
-    from craft_ros.bags.contact_sheet import contact_sheet
-    from craft_ros.bags.reader import bag_info, verify_bag
+    """Run (or resume) the demo experiment and print the success table."""
+    from craft_cli.experiment import ExperimentConfig, results_table, run_experiment
 
-    out: Path = args.out
-    if out.exists() and any(out.iterdir()):
-        raise BagError(f"{out}: exists and is not empty, refusing to overwrite (use --out)")
-    out.mkdir(parents=True, exist_ok=True)
-    bag = record_episode(out, "demo_000", args.seconds)
-    report = verify_bag(bag)
-    print(format_info(bag_info(bag)))
-    sheet = contact_sheet(bag, out / "demo_000.png")
-    print(f"verify: {'ok' if report.ok else '; '.join(report.problems)}")
-    print(f"contact sheet: {sheet}")
-    return 0 if report.ok else 1
+    results = run_experiment(ExperimentConfig.load(args.config), args.out)
+    print(results_table(results))
+    print(f"bags, manifests, checkpoints and plots under {args.out}/ "
+          f"(success plot: {args.out / 'success.png'}); wall {results['wall_s']} s")
+    return 0

@@ -1,0 +1,15 @@
+# `make demo`: about 15 minutes on 2 cores. Collect full-stage and SRP-only episodes of two
+# tasks, mix without and with SRP data, train both, evaluate both zero-shot.
+name: demo
+tasks: [yellow_can, red_cube]
+n1: 3
+srp_ratio: 2
+arms: [wo_srp, w_srp]
+epochs: 4
+batch_size: 64
+eval_trials: 6
+eval_split: zeroshot
+eval_init: near
+max_trial_s: 15.0
+workers: 2
+seed: 0

@@ -1,0 +1,13 @@
+# The smallest end-to-end run (CI): one task, N1 = 2.
+name: ci
+tasks: [yellow_can]
+n1: 2
+arms: [wo_srp, w_srp]
+epochs: 2
+batch_size: 32
+eval_trials: 2
+eval_split: zeroshot
+eval_init: near
+max_trial_s: 6.0
+workers: 2
+seed: 0

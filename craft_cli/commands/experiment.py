@@ -1,0 +1,27 @@
+"""`craft experiment CONFIG`: w/o SRP vs w/ SRP vs upper bound, end to end."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the subcommand."""
+    p = sub.add_parser("experiment", help="the paper's SRP comparison in miniature")
+    p.add_argument("config", type=Path, help="experiment YAML (see configs/)")
+    p.add_argument("--out", type=Path, default=None, help="default: bags/experiments/NAME")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run or resume the experiment and print its table."""
+    from craft_cli.experiment import ExperimentConfig, results_table, run_experiment
+
+    config = ExperimentConfig.load(args.config)
+    out = args.out or Path("bags/experiments") / config.name
+    results = run_experiment(config, out)
+    print(results_table(results))
+    print(f"results: {out / 'results.json'}, plot: {out / 'success.png'}, "
+          f"wall {results['wall_s']} s")
+    return 0
