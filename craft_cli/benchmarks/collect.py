@@ -66,6 +66,8 @@ def bench_collect(mode: EpisodeKind, episodes: int = 5, seed: int = 0,
             "success_rate": totals["success_rate"],
             "episodes_per_wall_minute": totals["episodes_per_wall_minute"],
             "run_wall_s": totals["wall_s"],
+            # Everything included (graph start, resets, planning before BEGIN): throughput.
+            "wall_per_episode_s": totals["wall_s"] / n if n else None,
             "mean_episode_wall_s": total_wall / n if n else None,
             "mean_episode_sim_s": sum(r["sim_s"] for r in rows) / n if n else None,
             "wall_share": split,

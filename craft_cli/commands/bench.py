@@ -25,7 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--out", type=Path, default=Path("bags/bench"), help="directory for JSON")
     r.set_defaults(func=run_record)
     col = bsub.add_parser("collect", help="episodes per wall-minute and the wall-time split")
-    col.add_argument("--mode", choices=["full"], default="full")
+    col.add_argument("--mode", choices=["full", "srp", "both"], default="full",
+                     help="both: full-stage and SRP-only side by side in one run")
     col.add_argument("--episodes", type=int, default=5)
     col.add_argument("--seed", type=int, default=500)
     col.add_argument("--out", type=Path, default=Path("bags/bench"), help="directory for JSON")
@@ -35,6 +36,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     det.add_argument("--splits", default="test,zeroshot", help="comma-separated splits")
     det.add_argument("--out", type=Path, default=Path("bags/bench"), help="directory for JSON")
     det.set_defaults(func=run_detect)
+    mix = bsub.add_parser("mix", help="MB/s from bags to the training cache vs raw .mcap reads")
+    mix.add_argument("--full", type=Path, nargs="+", required=True, metavar="DIR")
+    mix.add_argument("--srp", type=Path, nargs="*", default=[], metavar="DIR")
+    mix.add_argument("--image-size", type=int, nargs=2, default=(64, 64), metavar=("W", "H"))
+    mix.add_argument("--out", type=Path, default=Path("bags/bench"), help="directory for JSON")
+    mix.set_defaults(func=run_mix)
 
 
 def write_result(out_dir: Path, name: str, result: dict[str, Any]) -> Path:
@@ -70,8 +77,18 @@ def run_collect(args: argparse.Namespace) -> int:
     from craft_cli.benchmarks.collect import bench_collect
     from craft_ros.types import EpisodeKind
 
-    result = bench_collect(EpisodeKind(args.mode), args.episodes, args.seed)
-    write_result(args.out, f"collect_{args.mode}", result)
+    modes = ["full", "srp"] if args.mode == "both" else [args.mode]
+    results = {m: bench_collect(EpisodeKind(m), args.episodes, args.seed) for m in modes}
+    if len(results) == 1:
+        write_result(args.out, f"collect_{args.mode}", results[args.mode])
+        return 0
+    full, srp = results["full"], results["srp"]
+    write_result(args.out, "collect_both", {
+        "benchmark": "collect_both", "full": full, "srp": srp,
+        "srp_to_full_wall_per_episode": srp["wall_per_episode_s"] / full["wall_per_episode_s"],
+        "full_to_srp_speedup": full["wall_per_episode_s"] / srp["wall_per_episode_s"],
+        "srp_to_full_in_episode_wall": srp["mean_episode_wall_s"] / full["mean_episode_wall_s"],
+        "paper_speedup": 2.5})
     return 0
 
 
@@ -83,4 +100,13 @@ def run_detect(args: argparse.Namespace) -> int:
     results = {s: evaluate_detector(args.scenes, Split(s.strip()))
                for s in args.splits.split(",") if s.strip()}
     write_result(args.out, "detect", {"benchmark": "detect", "splits": results})
+    return 0
+
+
+def run_mix(args: argparse.Namespace) -> int:
+    """Run the mixing benchmark."""
+    from craft_ros.mixing.bench import bench_mix
+
+    write_result(args.out, "mix", bench_mix(args.full, args.srp,
+                                            image_size=tuple(args.image_size), repeats=3))
     return 0
