@@ -132,6 +132,9 @@ STAGE = Topic("/craft/stage", "std_msgs/msg/String", LATCHED_QOS, Provider.CRAFT
               "stage tag, one of IDLE | SRP | PIP, published at each transition")
 EPISODE = Topic("/craft/episode", "std_msgs/msg/String", EVENT_QOS, Provider.CRAFT,
                 "episode boundaries: JSON {event: begin|end, ...summary}")
+POLICY_PROGRESS = Topic("/craft/policy/progress", "rosgraph_msgs/msg/Clock", COMMAND_QOS,
+                        Provider.CRAFT, "sim time of the last step the policy acted on; the sim "
+                        "never runs more than policy_lead_s ahead of it", record=False)
 DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", COMMAND_QOS,
                     Provider.SIMULATOR, "sim timing, once per sim second: cumulative wall seconds "
                     "in physics, rendering, publishing, waiting for the recorder, paused")
@@ -214,6 +217,7 @@ TOPICS: tuple[Topic, ...] = (
     APPROACH_RESULT,
     RECORDER_STATUS,
     RECORDER_PROGRESS,
+    POLICY_PROGRESS,
     DIAGNOSTICS,
     SIM_SCENE,
     SIM_OBJECTS,

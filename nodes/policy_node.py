@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 
@@ -26,7 +27,7 @@ from craft_ros.kinematics import Q_MAX, Q_MIN, IKError, IKOptions, solve_ik
 from craft_ros.trajectory import JointTrajectory
 from msgs_py import contract as c
 from msgs_py.contract import GRIPPER_CLOSED_WIDTH, GRIPPER_OPEN_WIDTH
-from msgs_py.messages import image_array, pose_of
+from msgs_py.messages import image_array, pose_of, to_time
 from nodes.arm import trajectory_msg
 from nodes.common import LoopNode, declare_config, main_for, publisher, subscription
 
@@ -84,6 +85,7 @@ class PolicyNode(LoopNode):
         subscription(self, c.EPISODE, self.on_episode)
         self.pub_traj = publisher(self, c.ARM_TRAJECTORY)
         self.pub_grip = publisher(self, c.GRIPPER_COMMAND)
+        self.pub_progress = publisher(self, c.POLICY_PROGRESS)
         self.rng = np.random.default_rng(0)
         self.ik = IKOptions(n_seeds=0, max_iterations=40)
         self._gripper_open: bool | None = None
@@ -117,7 +119,14 @@ class PolicyNode(LoopNode):
         return np.array([*q, width, *self.ee.position, *self.ee.orientation], np.float32)
 
     def step(self) -> None:
-        """One control tick."""
+        """One control tick; then tell the sim it may go on (closed-loop lockstep)."""
+        try:
+            self.control()
+        finally:
+            self.pub_progress.publish(Clock(clock=to_time(self.now_ns())))
+
+    def control(self) -> None:
+        """Observe, predict a chunk, command the arm and gripper."""
         if not self.active or len(self.images) < 2 or not self.instruction:
             return
         proprio = self.proprio()

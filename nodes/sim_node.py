@@ -32,7 +32,7 @@ from craft_ros.trajectory import JointTrajectory, TrajectoryError
 from craft_ros.types import Split
 from msgs_py import contract as c
 from msgs_py import messages as m
-from nodes.common import declare_config, main_for, publisher, subscription
+from nodes.common import declare_config, main_for, publisher, qos_profile, subscription
 from sim_bridge.world import CameraConfig, SimWorld
 
 
@@ -54,7 +54,8 @@ class SimNodeConfig:
     shadows: bool = False
     real_time_factor: float = 0.0  # 0 = as fast as possible
     recorder_lead_s: float = 0.25  # never run further ahead of a live recorder; 0 = don't wait
-    recorder_timeout_s: float = 2.0  # wall seconds of recorder silence before running free
+    policy_lead_s: float = 0.05  # nor ahead of a live policy (closed-loop lockstep); 0 = don't
+    recorder_timeout_s: float = 2.0  # wall seconds of pacer silence before running free
 
     def __post_init__(self) -> None:
         if self.seed < 0:
@@ -66,8 +67,8 @@ class SimNodeConfig:
             if self.physics_hz % getattr(self, name):
                 raise ConfigError(
                     f"{name}={getattr(self, name)} must divide physics_hz={self.physics_hz}")
-        if self.recorder_lead_s < 0 or self.recorder_timeout_s <= 0:
-            raise ConfigError("need recorder_lead_s >= 0 and recorder_timeout_s > 0")
+        if min(self.recorder_lead_s, self.policy_lead_s) < 0 or self.recorder_timeout_s <= 0:
+            raise ConfigError("need recorder_lead_s, policy_lead_s >= 0, recorder_timeout_s > 0")
         if self.real_time_factor < 0:
             raise ConfigError(f"real_time_factor must be >= 0, got {self.real_time_factor}")
         resolve_objects(self.objects)  # unknown names raise ConfigError
@@ -83,6 +84,24 @@ class SimNodeConfig:
 _MARKER_TYPES = {Shape.BOX: Marker.CUBE, Shape.CYLINDER: Marker.CYLINDER,
                  Shape.SPHERE: Marker.SPHERE, Shape.CAPSULE: Marker.CYLINDER,
                  Shape.MESH: Marker.SPHERE}
+
+
+@dataclass
+class Pacer:
+    """A node the sim must not outrun: the sim time it has reached, and when it said so."""
+
+    topic: str
+    lead_ns: int
+    progress_ns: int = -1  # -1: not heard from (or gone silent)
+    wall: float = 0.0
+
+    def on_progress(self, msg: Clock) -> None:
+        self.progress_ns = max(self.progress_ns, m.from_time(msg.clock))
+        self.wall = time.monotonic()
+
+    def behind(self, now_ns: int) -> bool:
+        """Whether the sim at now_ns is more than the lead ahead of this live pacer."""
+        return self.progress_ns >= 0 and now_ns - self.progress_ns > self.lead_ns
 
 
 class SimNode(Node):
@@ -107,7 +126,7 @@ class SimNode(Node):
         self.pub_scene = publisher(self, c.SIM_SCENE)
         self.pub_objects = publisher(self, c.SIM_OBJECTS)
         self.pub_diag = publisher(self, c.DIAGNOSTICS)
-        self.timing = {"physics": 0.0, "render": 0.0, "publish": 0.0, "recorder_wait": 0.0,
+        self.timing = {"physics": 0.0, "render": 0.0, "publish": 0.0, "pacer_wait": 0.0,
                        "paused": 0.0}
         self.pub_camera = {}
         for cam in c.CAMERAS:
@@ -115,10 +134,13 @@ class SimNode(Node):
             self.pub_camera[cam] = tuple(publisher(self, t) for t in (color, depth, info, pose))
         subscription(self, c.ARM_TRAJECTORY, self.on_trajectory)
         subscription(self, c.GRIPPER_COMMAND, self.on_gripper)
-        self._recorder_ns = -1  # sim time the recorder has reached; -1 = no recorder seen
-        self._recorder_wall = 0.0
-        if cfg.recorder_lead_s > 0:
-            subscription(self, c.RECORDER_PROGRESS, self.on_recorder_progress)
+        # Back-pressure: nodes that must see every step report the sim time they reached.
+        self.pacers = [Pacer(t.name, int(lead * 1e9)) for t, lead in (
+            (c.RECORDER_PROGRESS, cfg.recorder_lead_s), (c.POLICY_PROGRESS, cfg.policy_lead_s))
+            if lead > 0]
+        for pacer in self.pacers:
+            self.create_subscription(Clock, pacer.topic, pacer.on_progress,
+                                     qos_profile(c.RECORDER_PROGRESS.qos))
         self.create_service(Trigger, c.SIM_RESET.name, self.on_reset)
         self.create_service(SetBool, c.SIM_PAUSE.name, self.on_pause)
         self.paused = False
@@ -173,23 +195,19 @@ class SimNode(Node):
         start = m.from_time(msg.header.stamp)
         self._trajectory_start_ns = start if start > self.now_ns else self.now_ns
 
-    def on_recorder_progress(self, msg: Clock) -> None:
-        self._recorder_ns = max(self._recorder_ns, m.from_time(msg.clock))
-        self._recorder_wall = time.monotonic()
-
-    def wait_for_recorder(self, executor: SingleThreadedExecutor) -> None:
-        """Back-pressure: hold physics while a live recorder is more than the lead behind."""
-        lead_ns = int(self.config.recorder_lead_s * 1e9)
-        while (self._recorder_ns >= 0 and self.now_ns - self._recorder_ns > lead_ns
-               and self.context.ok()):
-            if time.monotonic() - self._recorder_wall > self.config.recorder_timeout_s:
-                self.get_logger().warning(
-                    f"recorder silent for {self.config.recorder_timeout_s:.1f} s; running free")
-                self._recorder_ns = -1
-                return
-            t0 = time.perf_counter()
-            executor.spin_once(timeout_sec=0.002)
-            self.timing["recorder_wait"] += time.perf_counter() - t0
+    def wait_for_pacers(self, executor: SingleThreadedExecutor) -> None:
+        """Hold physics while a live pacer (recorder, policy) is more than its lead behind."""
+        timeout = self.config.recorder_timeout_s
+        for pacer in self.pacers:
+            while pacer.behind(self.now_ns) and self.context.ok():
+                if time.monotonic() - pacer.wall > timeout:
+                    self.get_logger().warning(
+                        f"{pacer.topic} silent for {timeout:.1f} s; running free of it")
+                    pacer.progress_ns = -1
+                    break
+                t0 = time.perf_counter()
+                executor.spin_once(timeout_sec=0.002)
+                self.timing["pacer_wait"] += time.perf_counter() - t0
 
     def on_gripper(self, msg: Float64) -> None:
         self.world.command_gripper(float(msg.data))
@@ -303,7 +321,7 @@ class SimNode(Node):
                     wall0, sim0 = time.monotonic(), self.now_ns  # pacing restarts on resume
                     continue
                 executor.spin_once(timeout_sec=0.0)
-                self.wait_for_recorder(executor)
+                self.wait_for_pacers(executor)
                 self.step_once()
             except Exception:
                 if not self.context.ok():

@@ -22,6 +22,8 @@ def test_readme_contract_table_is_generated_from_the_contract():
 def test_every_documented_command_exists():
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
-    for name in ("launch", "bag", "replay", "bench"):
-        assert name in sub.choices, name
-        assert f"craft {name}" in README
+    assert len(sub.choices) >= 12
+    for name in sub.choices:
+        if name == "demo":
+            continue  # run by `make demo`
+        assert f"craft {name}" in README, name

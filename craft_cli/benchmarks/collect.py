@@ -14,7 +14,7 @@ from craft_ros.episode import BagStatus
 from craft_ros.types import EpisodeKind
 from msgs_py import contract as c
 
-PARTS = ("physics", "render", "publish", "recorder_wait", "paused")
+PARTS = ("physics", "render", "publish", "pacer_wait", "paused")
 
 
 def _sim_timing(bag: Path) -> dict[str, float]:

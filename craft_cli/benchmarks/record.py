@@ -123,20 +123,6 @@ def _raw_writer_bound(bag: Path, scratch: Path) -> dict[str, float]:
     return {"messages_per_s": len(messages) / wall, "mb_per_s": total / 1e6 / wall}
 
 
-def record_episode(out_dir: Path, episode_id: str, sim_seconds: float,
-                   cameras: bool = True) -> Path:
-    """Run the sim + recorder graph and record one episode; the bag's path."""
-    desc = record_graph(str(out_dir)).with_overrides("sim", cameras_enabled=cameras)
-    launcher = Launcher(desc, log_dir=out_dir / "logs").start()
-    client = _TaskClient(launcher.domain_id)
-    try:
-        client.episode(episode_id, sim_seconds)
-    finally:
-        client.close()
-        launcher.shutdown(grace=3.0)
-    return out_dir / episode_id
-
-
 def bench_record(sim_seconds: float = 10.0, cameras: bool = True) -> dict[str, Any]:
     """Record one episode with the sim at full speed; loss, rates, CPU, bytes, bound."""
     scratch = Path(tempfile.mkdtemp(prefix="craft-bench-record-"))

@@ -1,0 +1,49 @@
+"""`craft train`: behaviour-cloning training on a mixture, checkpointed per epoch, resumable."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from policies.train import BEST, LOSS_PNG, TRAIN_JSON, StderrProgress, TrainError, train
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the subcommand."""
+    p = sub.add_parser(
+        "train", help="train a policy on a mixture",
+        description="Behaviour cloning on MIX's cache (built first if missing or stale): "
+        "table and wrist images, proprioception and instruction -> action chunk. Writes "
+        "RUN/checkpoints/epoch_XXX.pt, RUN/last.pt, RUN/best.pt (lowest validation loss), "
+        "RUN/train.json and RUN/loss.png; --resume continues RUN exactly.")
+    p.add_argument("mix", type=Path, metavar="MIX", help="mix directory (craft mix --out)")
+    p.add_argument("--out", type=Path, required=True, metavar="RUN", help="run directory")
+    p.add_argument("--epochs", type=int, default=10,
+                   help="total epochs (default 10; with --resume, the new total)")
+    p.add_argument("--resume", action="store_true", help="continue RUN from RUN/last.pt")
+    p.add_argument("--seed", type=int, help="seed (default 0; on resume the run's)")
+    p.add_argument("--batch-size", type=int, help="batch size (default 64; on resume the run's)")
+    p.add_argument("--lr", type=float, help="learning rate (default 1e-3; on resume the run's)")
+    p.add_argument("--threads", type=int,
+                   help="torch threads (default: torch's choice, one per core)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Train and print the final losses."""
+    if args.threads is not None:
+        if args.threads < 1:
+            raise TrainError(f"--threads must be >= 1, got {args.threads}")
+        import torch
+
+        torch.set_num_threads(args.threads)
+    result = train(args.mix, args.out, epochs=args.epochs, resume=args.resume, seed=args.seed,
+                   batch_size=args.batch_size, lr=args.lr, progress=StderrProgress())
+    if not result.train_loss:
+        print(f"{args.out}: no epochs trained")
+        return 0
+    print(f"trained {result.epochs} epoch(s) in {result.wall_seconds:.1f} s: "
+          f"train loss {result.train_loss[-1]:.4f}, val loss {result.val_loss[-1]:.4f}; "
+          f"best epoch {result.best_epoch} (val {result.best_val_loss:.4f})")
+    print(f"wrote {args.out / BEST}, {args.out / TRAIN_JSON}, {args.out / LOSS_PNG}")
+    return 0
