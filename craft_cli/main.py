@@ -23,6 +23,7 @@ COMMANDS = (
     "craft_cli.commands.collect",
     "craft_cli.commands.eval",
     "craft_cli.commands.experiment",
+    "craft_cli.commands.train",
 )
 
 
