@@ -99,10 +99,16 @@ class ArmInterface:
             if enabled:
                 self.pause(False)
 
-    def send(self, traj: JointTrajectory) -> int:
-        """Send a trajectory starting now (sim time); its start stamp."""
+    def send(self, traj: JointTrajectory, barrier: bool = False) -> int:
+        """Send a trajectory starting now (sim time); its start stamp.
+
+        With barrier (the sim held), a service round trip follows, so the sim has taken the
+        trajectory before it resumes: it starts at the same physics step in every run.
+        """
         start = self.node.now_ns()
         self.pub_traj.publish(trajectory_msg(traj, start))
+        if barrier:
+            self.pause(True)
         return start
 
     def execute(self, traj: JointTrajectory) -> float:
@@ -126,7 +132,23 @@ class ArmInterface:
         return float(np.max(np.abs(self.q - goal)))
 
     def gripper(self, width: float, settle_s: float = 0.6) -> float:
-        """Command the fingertip opening and wait until the fingers stop; the opening reached."""
+        """Command the fingertip opening and wait until the fingers stop; the opening reached.
+
+        Sent while the sim holds, with a service round trip behind it, so the command takes
+        effect at the same physics step in every run.
+        """
+        self.pause(True)
         self.pub_grip.publish(Float64(data=float(width)))
+        self.pause(True)  # barrier: the sim has served our queue up to here
+        self.pause(False)
         self.node.sleep_sim(settle_s)
         return self.width
+
+    def hand_off(self) -> None:
+        """Hold the sim before reporting a result, so that whatever the next node decides
+        happens at the same sim time in every run (it resumes when its motion starts)."""
+        self.pause(True)
+
+    def resume(self) -> None:
+        """Let the sim run (after a hand-off, before waiting on sim time)."""
+        self.pause(False)

@@ -95,7 +95,9 @@ class EvaluatorNode(TaskManagerNode):
                                  EpisodeKind.EVAL, seed, cfg.split, target,
                                  instruction_for(target, rng),
                                  info={"init": init, "policy": cfg.policy})
+        self.arm.hand_off()
         self.begin(summary)
+        self.arm.resume()  # the policy takes over from here
         ee: list[tuple[float, float, float]] = []
         grip: list[float] = []
         objs: dict[str, list[tuple[float, float, float]]] = {n: [] for n in truth.object_poses()}

@@ -86,7 +86,7 @@ class GraspExecutorNode(LoopNode):
         with self.arm.paused(self.config.pause_sim):
             path = plan_cartesian(self.arm.current(), target, checker, self.rng)
             traj = time_parameterize(path, self.limits)
-            start = self.arm.send(traj)
+            start = self.arm.send(traj, barrier=self.config.pause_sim)
         err = self.arm.wait_done(traj, start)
         if err > 0.05:
             raise CraftError(f"arm stopped {err:.3f} rad short of {target.position}")
@@ -108,10 +108,12 @@ class GraspExecutorNode(LoopNode):
                     tcp.orientation)
         self.move_linear(lift, CollisionChecker(scene.without(req.target), margin=0.0,
                                                 gripper_width=max(width, 0.0)))
-        lifted_at = self.now_ns()
         self.sleep_sim(0.2)
         width = self.arm.width
         held = held and width > self.config.min_held_width
+        if self.config.pause_sim:
+            self.arm.hand_off()
+        lifted_at = self.now_ns()
         return GraspStatus(req.request_id, MotionState.SUCCEEDED, grasped=held, width=width,
                            reason="" if held else "fingers closed on nothing",
                            lifted_at_ns=lifted_at)

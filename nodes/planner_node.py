@@ -125,7 +125,7 @@ class PlannerNode(LoopNode):
                 return
             planning_s = time.perf_counter() - t0
             # Sent while paused, so it starts exactly where planning stopped the clock.
-            start = self.arm.send(traj)
+            start = self.arm.send(traj, barrier=self.config.pause_sim)
         self.report(MotionStatus(req.request_id, MotionState.ACCEPTED, "", planning_s,
                                  traj.duration))
         try:
@@ -134,6 +134,8 @@ class PlannerNode(LoopNode):
             self.report(MotionStatus(req.request_id, MotionState.FAILED, f"execution: {e}",
                                      planning_s, traj.duration))
             return
+        if self.config.pause_sim:
+            self.arm.hand_off()
         ok = err < 0.05
         self.report(MotionStatus(
             req.request_id, MotionState.SUCCEEDED if ok else MotionState.FAILED,

@@ -209,6 +209,7 @@ class TaskManagerNode(LoopNode):
         response = self.call(self.reset, Trigger.Request())
         if not response.success:
             raise CraftError(f"sim reset failed: {response.message}")
+        self.arm.resume()  # the objects settle (and a hand-off pause ends)
         scene: dict[str, Any] = json.loads(response.message)
         return scene
 
@@ -228,6 +229,7 @@ class TaskManagerNode(LoopNode):
                 recorded += 1
                 continue
             recorded += int(self.run_scene(seed))
+        self.arm.resume()
         self.get_logger().info(
             f"done: {self.counts['episodes']} episodes, {self.counts['succeeded']} succeeded, "
             f"{self.counts['discarded']} discarded, {self.counts['no_grasp']} without a grasp")
@@ -252,8 +254,9 @@ class TaskManagerNode(LoopNode):
             timings = Timings()
             t0 = time.perf_counter()
             try:
-                with self.arm.paused():
-                    plan = plan_grasp(self.labels_of(target), target, truth.object_poses(),
+                # Held from here until the first motion starts: no idle frames, same timeline.
+                self.arm.hand_off()
+                plan = plan_grasp(self.labels_of(target), target, truth.object_poses(),
                                       self.arm.current(), rng)
             except GraspPlanningError as e:
                 self.counts["no_grasp"] += 1
@@ -305,6 +308,7 @@ class TaskManagerNode(LoopNode):
             self.counts["discarded"] += 1
             self.end(summary, None, None, discarded=str(e), planning_s=timings.planning_s)
             return False
+        self.arm.resume()
         self.sleep_sim(0.1)
         pos_err, ang_err = self.reach_error(pose)
         success = (pos_err <= cfg.reach_tolerance_m
@@ -416,6 +420,7 @@ class TaskManagerNode(LoopNode):
             self.move(MotionKind.LINEAR, plan.release, timings, **held)
         except EpisodeFailedError as e:
             self.get_logger().warning(f"transfer: {e}")
+            self.arm.resume()
         self.arm.gripper(GRIPPER_OPEN_WIDTH, 0.8)
         assert self.truth is not None
         x, y, z = self.truth.object_poses()[plan.target].position

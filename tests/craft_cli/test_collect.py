@@ -67,9 +67,9 @@ def test_same_seed_gives_same_scene_plan_and_stages(two_episodes, tmp_path):
     assert (a.target, a.instruction, a.seed) == (b.target, b.instruction, b.seed)
     assert a.info["grasp_label"] == b.info["grasp_label"]
     assert [s.stage for s in a.segments] == [s.stage for s in b.segments]
-    # The sim pauses while planning, so stage timing repeats to within a few physics steps.
+    # The sim holds while anything plans or hands over, so stage timing repeats closely.
     for sa, sb in zip(a.segments, b.segments, strict=True):
-        assert abs((sa.end_ns - sa.start_ns) - (sb.end_ns - sb.start_ns)) < 0.25e9
+        assert abs((sa.end_ns - sa.start_ns) - (sb.end_ns - sb.start_ns)) < 0.15e9
 
 
 def test_refuses_to_collect_into_a_directory_with_bags(two_episodes):
