@@ -135,6 +135,10 @@ EPISODE = Topic("/craft/episode", "std_msgs/msg/String", EVENT_QOS, Provider.CRA
 POLICY_PROGRESS = Topic("/craft/policy/progress", "rosgraph_msgs/msg/Clock", COMMAND_QOS,
                         Provider.CRAFT, "sim time of the last step the policy acted on; the sim "
                         "never runs more than policy_lead_s ahead of it", record=False)
+MOTION_PROGRESS = Topic("/craft/motion/progress", "rosgraph_msgs/msg/Clock", COMMAND_QOS,
+                        Provider.CRAFT, "sim time a motion node has watched its trajectory up "
+                        "to (time 0 releases the sim); completion is seen at the same step "
+                        "in every run", record=False)
 DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", COMMAND_QOS,
                     Provider.SIMULATOR, "sim timing, once per sim second: cumulative wall seconds "
                     "in physics, rendering, publishing, waiting for the recorder, paused")
@@ -218,6 +222,7 @@ TOPICS: tuple[Topic, ...] = (
     RECORDER_STATUS,
     RECORDER_PROGRESS,
     POLICY_PROGRESS,
+    MOTION_PROGRESS,
     DIAGNOSTICS,
     SIM_SCENE,
     SIM_OBJECTS,

@@ -7,10 +7,11 @@ when it exists (planning then takes no sim time) and skipped otherwise.
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 from numpy.typing import NDArray
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool
@@ -54,6 +55,7 @@ class ArmInterface:
         self.pub_traj = publisher(node, c.ARM_TRAJECTORY)
         self.pub_grip = publisher(node, c.GRIPPER_COMMAND)
         self._pause = node.create_client(SetBool, c.SIM_PAUSE.name)
+        self.pub_progress = publisher(node, c.MOTION_PROGRESS)
         self._can_pause: bool | None = None
 
     def _on_joints(self, msg: JointState) -> None:
@@ -127,7 +129,7 @@ class ArmInterface:
                 return False
             return bool(np.max(np.abs(self.q - goal)) < tolerance) or self.stamp_ns > deadline
 
-        self.node.spin_until(done, 120.0 + 4 * traj.duration, "trajectory execution")
+        self.paced_wait(done, 120.0 + 4 * traj.duration, "trajectory execution")
         assert self.q is not None
         return float(np.max(np.abs(self.q - goal)))
 
@@ -141,8 +143,26 @@ class ArmInterface:
         self.pub_grip.publish(Float64(data=float(width)))
         self.pause(True)  # barrier: the sim has served our queue up to here
         self.pause(False)
-        self.node.sleep_sim(settle_s)
+        self.wait_sim(settle_s)
         return self.width
+
+    def wait_sim(self, seconds: float) -> None:
+        """Let `seconds` of sim time pass, ending at the same physics step in every run."""
+        end = self.node.now_ns() + int(seconds * 1e9)
+        self.paced_wait(lambda: self.stamp_ns >= end, 60.0 + 10 * seconds,
+                        f"{seconds} s of sim time")
+
+    def paced_wait(self, done: Callable[[], bool], timeout_s: float, what: str) -> None:
+        """Wait for done() while pacing the sim: it never runs more than its motion lead past
+        the last joint state seen here, so the wait ends at the same step in every run."""
+        def check() -> bool:
+            self.pub_progress.publish(Clock(clock=to_time(max(1, self.stamp_ns))))
+            return done()
+
+        try:
+            self.node.spin_until(check, timeout_s, what)
+        finally:
+            self.pub_progress.publish(Clock(clock=to_time(0)))  # release the sim
 
     def hand_off(self) -> None:
         """Hold the sim before reporting a result, so that whatever the next node decides

@@ -108,7 +108,7 @@ class GraspExecutorNode(LoopNode):
                     tcp.orientation)
         self.move_linear(lift, CollisionChecker(scene.without(req.target), margin=0.0,
                                                 gripper_width=max(width, 0.0)))
-        self.sleep_sim(0.2)
+        self.arm.wait_sim(0.2)
         width = self.arm.width
         held = held and width > self.config.min_held_width
         if self.config.pause_sim:

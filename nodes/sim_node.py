@@ -55,6 +55,7 @@ class SimNodeConfig:
     real_time_factor: float = 0.0  # 0 = as fast as possible
     recorder_lead_s: float = 0.25  # never run further ahead of a live recorder; 0 = don't wait
     policy_lead_s: float = 0.05  # nor ahead of a live policy (closed-loop lockstep); 0 = don't
+    motion_lead_s: float = 0.02  # nor ahead of a motion node watching its trajectory
     recorder_timeout_s: float = 2.0  # wall seconds of pacer silence before running free
 
     def __post_init__(self) -> None:
@@ -67,7 +68,8 @@ class SimNodeConfig:
             if self.physics_hz % getattr(self, name):
                 raise ConfigError(
                     f"{name}={getattr(self, name)} must divide physics_hz={self.physics_hz}")
-        if min(self.recorder_lead_s, self.policy_lead_s) < 0 or self.recorder_timeout_s <= 0:
+        leads = (self.recorder_lead_s, self.policy_lead_s, self.motion_lead_s)
+        if min(leads) < 0 or self.recorder_timeout_s <= 0:
             raise ConfigError("need recorder_lead_s, policy_lead_s >= 0, recorder_timeout_s > 0")
         if self.real_time_factor < 0:
             raise ConfigError(f"real_time_factor must be >= 0, got {self.real_time_factor}")
@@ -96,7 +98,8 @@ class Pacer:
     wall: float = 0.0
 
     def on_progress(self, msg: Clock) -> None:
-        self.progress_ns = max(self.progress_ns, m.from_time(msg.clock))
+        t = m.from_time(msg.clock)
+        self.progress_ns = -1 if t == 0 else max(self.progress_ns, t)  # 0: released
         self.wall = time.monotonic()
 
     def behind(self, now_ns: int) -> bool:
@@ -136,8 +139,8 @@ class SimNode(Node):
         subscription(self, c.GRIPPER_COMMAND, self.on_gripper)
         # Back-pressure: nodes that must see every step report the sim time they reached.
         self.pacers = [Pacer(t.name, int(lead * 1e9)) for t, lead in (
-            (c.RECORDER_PROGRESS, cfg.recorder_lead_s), (c.POLICY_PROGRESS, cfg.policy_lead_s))
-            if lead > 0]
+            (c.RECORDER_PROGRESS, cfg.recorder_lead_s), (c.POLICY_PROGRESS, cfg.policy_lead_s),
+            (c.MOTION_PROGRESS, cfg.motion_lead_s)) if lead > 0]
         for pacer in self.pacers:
             self.create_subscription(Clock, pacer.topic, pacer.on_progress,
                                      qos_profile(c.RECORDER_PROGRESS.qos))

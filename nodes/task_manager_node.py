@@ -193,9 +193,9 @@ class TaskManagerNode(LoopNode):
         """Wait until the objects had time to come to rest after a reset."""
         truth = self.truth
         if truth is None:
-            self.spin_until(lambda: self.now_ns() > after_ns, 60.0, "objects to settle")
+            self.arm.paced_wait(lambda: self.arm.stamp_ns > after_ns, 60.0, "objects to settle")
         else:
-            self.spin_until(lambda: truth.stamp_ns > after_ns, 60.0, "objects to settle")
+            self.arm.paced_wait(lambda: truth.stamp_ns > after_ns, 60.0, "objects to settle")
 
     def call_reset(self, seed: int) -> dict[str, Any]:
         """Reset the sim to the scene of (seed, split); the scene JSON."""
@@ -309,7 +309,7 @@ class TaskManagerNode(LoopNode):
             self.end(summary, None, None, discarded=str(e), planning_s=timings.planning_s)
             return False
         self.arm.resume()
-        self.sleep_sim(0.1)
+        self.arm.wait_sim(0.1)
         pos_err, ang_err = self.reach_error(pose)
         success = (pos_err <= cfg.reach_tolerance_m
                    and ang_err <= math.radians(cfg.reach_tolerance_deg))

@@ -67,9 +67,14 @@ def test_same_seed_gives_same_scene_plan_and_stages(two_episodes, tmp_path):
     assert (a.target, a.instruction, a.seed) == (b.target, b.instruction, b.seed)
     assert a.info["grasp_label"] == b.info["grasp_label"]
     assert [s.stage for s in a.segments] == [s.stage for s in b.segments]
-    # The sim holds while anything plans or hands over, so stage timing repeats closely.
-    for sa, sb in zip(a.segments, b.segments, strict=True):
-        assert abs((sa.end_ns - sa.start_ns) - (sb.end_ns - sb.start_ns)) < 0.15e9
+    # The sim holds while anything plans or hands over and is paced by whoever waits on it, so
+    # the approach (before any contact) repeats to a few physics steps; contact makes the
+    # grasp's timing chaotic, so later segments only repeat roughly.
+    first_srp_a, first_srp_b = a.segments[0], b.segments[0]
+    assert abs((first_srp_a.end_ns - first_srp_a.start_ns)
+               - (first_srp_b.end_ns - first_srp_b.start_ns)) < 0.1e9
+    total_a, total_b = a.end_ns - a.start_ns, b.end_ns - b.start_ns
+    assert abs(total_a - total_b) < 0.15 * total_a
 
 
 def test_refuses_to_collect_into_a_directory_with_bags(two_episodes):

@@ -52,8 +52,8 @@ def test_bag_holds_every_message_of_every_stream_in_order(launch, probe_factory,
     assert report.ok, report.problems
     msgs = read_all(bag)
     # Everything the sim and the task side publish is in the bag (commands only when sent).
-    commands = {c.ARM_TRAJECTORY.name, c.GRIPPER_COMMAND.name, c.MOTION_REQUEST.name,
-                c.MOTION_STATUS.name, c.GRASP_REQUEST.name, c.GRASP_STATUS.name}
+    task_side = {c.STAGE.name, c.INSTRUCTION.name, c.EPISODE.name}
+    commands = {t.name for t in c.TOPICS if t.provider is c.Provider.CRAFT} - task_side
     expected = {t.name for t in c.RECORDED_TOPICS} - commands
     assert expected <= set(msgs), expected - set(msgs)
     assert_contiguous([cdr_stamp_ns(d) for _, d in msgs["/clock"]], 1, "/clock")
