@@ -1,17 +1,19 @@
-# The shipped comparison: a few hours on 2 cores.
-# w/o SRP: N1 full-stage per task; w/ SRP: + N2 = 2 N1 SRP-only (p_srp = 66%);
-# upper bound: 3 N1 full-stage. Zero-shot evaluation with the arm starting near the target.
+# The shipped comparison (about 45 minutes on 2 cores; raise n1, tasks, epochs and
+# eval_trials for a stronger result at a few hours):
+# w/o SRP: N1 full-stage per task; w/ SRP: + N2 = 2 N1 SRP-only (p_srp = 66%, PIP repeated
+# floor(N2/N1) = 2 times); upper bound: 3 N1 full-stage. Zero-shot scenes, arm starting near
+# the target (within 0.15 m), scored 1 / 0.5 / 0 as in the paper.
 name: srp_comparison
-tasks: [yellow_can, red_cube, green_cylinder, purple_bar]
-n1: 10
+tasks: [yellow_can, purple_bar]
+n1: 5
 srp_ratio: 2
 upper_ratio: 3
 arms: [wo_srp, w_srp, upper]
-epochs: 12
+epochs: 8
 batch_size: 64
-eval_trials: 40
+eval_trials: 20
 eval_split: zeroshot
 eval_init: near
-max_trial_s: 20.0
+max_trial_s: 15.0
 workers: 2
 seed: 0
