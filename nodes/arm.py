@@ -113,10 +113,6 @@ class ArmInterface:
             self.pause(True)
         return start
 
-    def execute(self, traj: JointTrajectory) -> float:
-        """Send a trajectory and wait until executed; the final joint error (rad)."""
-        return self.wait_done(traj, self.send(traj))
-
     def wait_done(self, traj: JointTrajectory, start: int, tolerance: float = 0.02,
                   settle_s: float = 0.05) -> float:
         """Wait until a trajectory sent at start has run; the final joint error (rad)."""

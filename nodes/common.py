@@ -8,7 +8,7 @@ import sys
 import time
 import typing
 from collections.abc import Callable
-from typing import Any, Protocol, TypeVar
+from typing import Any, TypeVar
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -124,11 +124,6 @@ class LoopNode(Node):
                 raise NodeTimeoutError(f"timed out after {timeout_s:.0f} s waiting for {what}")
             self.executor_.spin_once(timeout_sec=0.01)
 
-    def sleep_sim(self, seconds: float, timeout_s: float = 60.0) -> None:
-        """Wait for `seconds` of node (sim) time to pass."""
-        end = self.now_ns() + int(seconds * 1e9)
-        self.spin_until(lambda: self.now_ns() >= end, timeout_s, f"{seconds} s of sim time")
-
     def call(self, client: Any, request: Any, timeout_s: float = 30.0) -> Any:
         """Call a service, waiting for it to exist and answer."""
         self.spin_until(client.service_is_ready, timeout_s, f"service {client.srv_name}")
@@ -148,12 +143,6 @@ class LoopNode(Node):
 
 class NodeTimeoutError(CraftError):
     """A node waited too long for the graph."""
-
-
-class Runnable(Protocol):
-    """A node that can drive its own loop instead of rclpy.spin."""
-
-    def run(self) -> None: ...
 
 
 def main_for(make_node: Callable[[], Node], name: str, args: list[str] | None = None) -> int:

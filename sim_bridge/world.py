@@ -270,13 +270,6 @@ class SimWorld:
             out[name] = Pose(tuple(p), tuple(o))
         return out
 
-    def object_body(self, name: str) -> int:
-        """PyBullet body id of a scene object."""
-        try:
-            return self._objects[name]
-        except KeyError:
-            raise SimError(f"object {name!r} is not in the current scene") from None
-
     # --- cameras ------------------------------------------------------------------------
     def camera_pose(self, camera: str) -> Pose:
         """Optical-frame pose of "table" or "wrist" in the base frame."""
