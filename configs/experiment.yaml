@@ -1,4 +1,4 @@
-# The shipped comparison (about 45 minutes on 2 cores; raise n1, tasks, epochs and
+# The shipped comparison (about an hour on 2 cores; raise n1, tasks, epochs and
 # eval_trials for a stronger result at a few hours):
 # w/o SRP: N1 full-stage per task; w/ SRP: + N2 = 2 N1 SRP-only (p_srp = 66%, PIP repeated
 # floor(N2/N1) = 2 times); upper bound: 3 N1 full-stage. Zero-shot scenes, arm starting near
@@ -11,9 +11,9 @@ upper_ratio: 3
 arms: [wo_srp, w_srp, upper]
 epochs: 8
 batch_size: 64
-eval_trials: 20
+eval_trials: 8
 eval_split: zeroshot
 eval_init: near
-max_trial_s: 15.0
+max_trial_s: 12.0
 workers: 2
 seed: 0
