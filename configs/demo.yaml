@@ -7,9 +7,9 @@ srp_ratio: 2
 arms: [wo_srp, w_srp]
 epochs: 4
 batch_size: 64
-eval_trials: 6
+eval_trials: 4
 eval_split: zeroshot
 eval_init: near
-max_trial_s: 15.0
+max_trial_s: 12.0
 workers: 2
 seed: 0
