@@ -181,3 +181,16 @@ def recorded_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
         probe.close()
         launcher.shutdown(grace=3.0)
     return out / "ep_fixture"
+
+
+def craft_inprocess(capsys: pytest.CaptureFixture[str], *argv: object) -> tuple[int, str, str]:
+    """Run `craft ...` in this process; (exit code, stdout, stderr)."""
+    from craft_cli.main import main as craft_main
+
+    code: object = 0
+    try:
+        craft_main([str(a) for a in argv])
+    except SystemExit as e:
+        code = e.code
+    out = capsys.readouterr()
+    return int(code or 0), out.out, out.err

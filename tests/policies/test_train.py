@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 import torch
 
-import craft_cli.main as craft_main
 from craft_ros.mixing.actions import ActionConfig
 from craft_ros.mixing.cache import CacheConfig, build_cache, open_cache
 from craft_ros.mixing.episodes import load_trajectory
@@ -24,13 +23,13 @@ from launch_py.graphs import record_graph
 from policies.model import PolicyConfig
 from policies.runtime import CheckpointError, PolicyInputError, load_policy, read_checkpoint
 from policies.train import StderrProgress, TrainError, train
+from tests.conftest import craft_inprocess
 from tests.craft_ros.mixing.bagmaker import move_bags, running
 
 pytestmark = pytest.mark.graph
 
 SMALL = PolicyConfig(channels=(8, 16, 16), image_features=32, text_dim=16, proprio_hidden=32,
                      head_hidden=64)
-COMMANDS = ("craft_cli.commands.train",)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -225,19 +224,11 @@ def test_stage_weights_draw_stages_and_are_kept_on_resume(run2, tmp_path):
 
 
 def craft(capsys: pytest.CaptureFixture[str], *argv: object) -> tuple[int, str, str]:
-    """Run `craft ...` in-process with the train command registered."""
-    saved = craft_main.COMMANDS
-    craft_main.COMMANDS = tuple(dict.fromkeys((*saved, *COMMANDS)))
-    code: object = 0
+    """Run `craft ...` in-process."""
     try:
-        craft_main.main([str(a) for a in argv])
-    except SystemExit as e:
-        code = e.code
+        return craft_inprocess(capsys, *argv)
     finally:
-        craft_main.COMMANDS = saved
         torch.set_num_threads(1)
-    out = capsys.readouterr()
-    return int(code or 0), out.out, out.err
 
 
 def test_craft_train_command(run2, tmp_path, capsys):

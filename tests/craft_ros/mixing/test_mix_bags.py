@@ -31,11 +31,11 @@ from craft_ros.mixing.episodes import STAGE_CODES, load_trajectory, scan_bag
 from craft_ros.types import Stage
 from launch_py.graphs import record_graph
 from policies.dataset import MixDataset, stage_sampler
+from tests.conftest import craft_inprocess
 from tests.craft_ros.mixing.bagmaker import move_bags, running
 
 pytestmark = pytest.mark.graph
 
-COMMANDS = ("craft_cli.commands.mix", "craft_cli.commands.segment")
 
 
 @dataclass(frozen=True)
@@ -80,18 +80,8 @@ def bags(tmp_path_factory: pytest.TempPathFactory) -> Bags:
 
 
 def craft(capsys: pytest.CaptureFixture[str], *argv: object) -> tuple[int, str, str]:
-    """Run `craft ...` in-process with the mixing commands registered."""
-    saved = craft_main.COMMANDS
-    craft_main.COMMANDS = tuple(dict.fromkeys((*saved, *COMMANDS)))
-    code: object = 0
-    try:
-        craft_main.main([str(a) for a in argv])
-    except SystemExit as e:
-        code = e.code
-    finally:
-        craft_main.COMMANDS = saved
-    out = capsys.readouterr()
-    return int(code or 0), out.out, out.err
+    """Run `craft ...` in-process."""
+    return craft_inprocess(capsys, *argv)
 
 
 def mix_args(bags: Bags, out: Path, *extra: object) -> list[object]:
@@ -319,14 +309,10 @@ def test_missing_stale_and_changed_caches(bags, tmp_path):
 
 def craft_main_run(argv: list[object]) -> int:
     """craft ... without capturing (for tests that only need the exit status)."""
-    saved = craft_main.COMMANDS
-    craft_main.COMMANDS = tuple(dict.fromkeys((*saved, *COMMANDS)))
     try:
         craft_main.main([str(a) for a in argv])
     except SystemExit as e:
         return int(e.code or 0)
-    finally:
-        craft_main.COMMANDS = saved
     return 0
 
 
