@@ -63,10 +63,11 @@ def fill_below(voxels: FloatArray, voxel: float, floor: float) -> FloatArray:
     """Add every voxel under an occupied one, down to floor (unseen backs of objects)."""
     if len(voxels) == 0:
         return voxels
-    cols = []
-    for v in voxels:
-        zs = np.arange(v[2], floor, -voxel)
-        cols.append(np.column_stack([np.full(len(zs), v[0]), np.full(len(zs), v[1]), zs]))
-    allv = np.vstack(cols)
-    idx = np.unique(np.round(allv / voxel - 0.5).astype(np.int64), axis=0)
-    return ((idx + 0.5) * voxel).astype(np.float64)
+    idx = np.round(voxels / voxel - 0.5).astype(np.int64)
+    lowest = int(np.ceil(floor / voxel - 0.5))  # index of the lowest cell centre above floor
+    heights = np.maximum(idx[:, 2] - lowest + 1, 1)
+    cells = np.repeat(idx, heights, axis=0)
+    # Within each column, offsets 0, 1, ... counted down from the occupied cell.
+    starts = np.cumsum(heights) - heights
+    cells[:, 2] -= np.arange(len(cells)) - np.repeat(starts, heights)
+    return ((np.unique(cells, axis=0) + 0.5) * voxel).astype(np.float64)
