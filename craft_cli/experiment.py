@@ -103,12 +103,11 @@ def _collected(out: Path, n: int) -> bool:
 def run_experiment(config: ExperimentConfig, out: Path,
                    echo: TextIO = sys.stderr) -> dict[str, Any]:
     """Run (or resume) every step; returns and writes the results."""
-    from policies.train import train
-
     from craft_cli.collect import CollectConfig, collect
     from craft_cli.evaluate import EvalConfig, evaluate
     from craft_ros.mixing.cache import build_cache
     from craft_ros.mixing.mix import plan_mix, write_mix
+    from policies.train import train
 
     t_start = time.monotonic()
     out.mkdir(parents=True, exist_ok=True)

@@ -30,6 +30,15 @@ from msgs_py.contract import Topic
 from msgs_py.messages import from_time, json_string, msg_class
 from nodes.common import qos_profile
 
+GRAPH_FIXTURES = frozenset({"launch", "probe_factory", "recorded_bag"})
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Every test that starts real processes (through these fixtures) is a graph test."""
+    for item in items:
+        if GRAPH_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.graph)
+
 
 class Probe:
     """A test-side rclpy node on a graph's domain that records what it receives."""
