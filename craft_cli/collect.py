@@ -17,11 +17,13 @@ from craft_ros.catalog import ObjectSet, objects_in, resolve_objects
 from craft_ros.episode import BagStatus
 from craft_ros.errors import ConfigError
 from craft_ros.grasp_planning import Approach
-from craft_ros.grasps import AnnotationParams, GraspCache
+from craft_ros.grasps import AnnotationParams, CacheStatus, GraspCache
 from craft_ros.types import EpisodeKind, Split
 from launch_py.description import LaunchDescription
 from launch_py.graphs import collect_full_graph, collect_srp_graph
 from launch_py.launcher import ExitReason, Launcher
+
+COLLECT_MODES = (EpisodeKind.FULL, EpisodeKind.SRP)
 
 
 @dataclass(frozen=True)
@@ -47,6 +49,10 @@ class CollectConfig:
             raise ConfigError(f"--workers must be in 1..16, got {self.workers}")
         if self.seed < 0:
             raise ConfigError(f"--seed must be >= 0, got {self.seed}")
+        if self.mode not in COLLECT_MODES:
+            raise ConfigError(f"--mode {self.mode.value} cannot be collected "
+                              f"(one of: {', '.join(m.value for m in COLLECT_MODES)}; "
+                              "evaluation trials come from `craft eval`)")
         resolve_objects(self.objects)
 
 
@@ -57,7 +63,7 @@ def ensure_labels(config: CollectConfig, echo: TextIO) -> None:
     cache, params = GraspCache(config.grasp_cache), AnnotationParams()
     for obj in resolve_objects(config.objects) or objects_in(ObjectSet.SEEN):
         out = cache.get_or_annotate(obj, params, functools.partial(annotate_object, obj, params))
-        if out.status.value != "hit":
+        if out.status is not CacheStatus.HIT:
             print(f"annotated {obj.name}: {len(out.result.grasps)} labels", file=echo)
 
 

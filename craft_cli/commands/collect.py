@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from craft_cli.collect import COLLECT_MODES
 from craft_ros.grasp_planning import Approach
 from craft_ros.types import EpisodeKind, Split
 
@@ -12,7 +13,7 @@ from craft_ros.types import EpisodeKind, Split
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the subcommand."""
     p = sub.add_parser("collect", help="record episodes (one bag each) with W parallel graphs")
-    p.add_argument("--mode", choices=[k.value for k in EpisodeKind], default="full")
+    p.add_argument("--mode", choices=[k.value for k in COLLECT_MODES], default="full")
     p.add_argument("--episodes", type=int, required=True, metavar="N")
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.add_argument("--seed", type=int, default=0, help="first scene seed (default 0)")
