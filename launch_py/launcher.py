@@ -156,8 +156,13 @@ class Launcher:
                 return ExitReason.CLEAN if code == 0 else ExitReason.NODE_FAILED
         return None
 
-    def wait(self, timeout: float | None = None, stop: threading.Event | None = None) -> ExitReason:
-        """Watch the graph until a node's policy ends it, stop is set, or timeout passes."""
+    def wait(self, timeout: float | None = None,
+             stop: threading.Event | None = None) -> ExitReason | None:
+        """Watch the graph until a node's policy ends it, stop is set, or timeout passes.
+
+        Returns how the graph ended (it is shut down then), or None if timeout passed with
+        the graph still running.
+        """
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             reason = self.poll()
@@ -168,7 +173,7 @@ class Launcher:
                 self.shutdown()
                 return ExitReason.INTERRUPTED
             if deadline is not None and time.monotonic() >= deadline:
-                return ExitReason.CLEAN
+                return None
             time.sleep(0.05)
 
     def shutdown(self, grace: float = 5.0) -> dict[str, int]:
@@ -221,6 +226,7 @@ def run_until_signal(launcher: Launcher) -> ExitReason:
     try:
         launcher.start()
         reason = launcher.wait(stop=stop)
+        assert reason is not None  # no timeout: wait returns only once the graph ended
     finally:
         for s, h in previous.items():
             signal.signal(s, h)

@@ -21,6 +21,7 @@ from msgs_py.contract import Durability, QoS, Reliability, Topic
 from msgs_py.messages import msg_class
 
 C = TypeVar("C")
+UP_MARK = "node up, subscribed to"  # logged once a node is constructed, then "<N> topics"
 
 
 def qos_profile(qos: QoS) -> QoSProfile:
@@ -155,6 +156,9 @@ def main_for(make_node: Callable[[], Node], name: str, args: list[str] | None = 
         except ConfigError as e:
             print(f"error: {name}: {e}", file=sys.stderr, flush=True)
             return 2
+        # Constructed: every subscription exists. Tests wait on this line, not on sleeps.
+        topics = {sub.topic_name for sub in node.subscriptions}
+        node.get_logger().info(f"{UP_MARK} {len(topics)} topics")
         runner = getattr(node, "run", None)
         if callable(runner):
             runner()

@@ -28,7 +28,7 @@ from launch_py.launcher import Launcher
 from msgs_py import contract as c
 from msgs_py.contract import Topic
 from msgs_py.messages import from_time, json_string, msg_class
-from nodes.common import qos_profile
+from nodes.common import UP_MARK, qos_profile
 
 GRAPH_FIXTURES = frozenset({"launch", "probe_factory", "recorded_bag"})
 
@@ -38,6 +38,26 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
         if GRAPH_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.graph)
+
+
+def wait_for(done: Callable[[], bool], timeout: float, interval: float = 0.05) -> bool:
+    """Poll done() until it holds or timeout (wall seconds) passes; its last value."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if done():
+            return True
+        time.sleep(interval)
+    return done()
+
+
+def subscribed_topics_when_up(launcher: Launcher, name: str) -> int | None:
+    """How many topics node `name` subscribes to, once its log says it is constructed."""
+    log = launcher.processes[name].log_path
+    text = log.read_text() if log.exists() else ""
+    for line in text.splitlines():
+        if UP_MARK in line:
+            return int(line.split(UP_MARK)[1].split()[0])
+    return None
 
 
 class Probe:

@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,6 +16,7 @@ from launch_py.description import LaunchDescription, OnExit
 from launch_py.graphs import sim_graph
 from launch_py.launcher import ExitReason
 from msgs_py import contract as c
+from tests.conftest import wait_for
 
 pytestmark = pytest.mark.graph
 
@@ -35,7 +35,8 @@ def test_two_graphs_on_different_domains_do_not_cross_talk(launch, probe_factory
     clock_a = pa.subscribe(c.CLOCK)
     assert pa.spin_until(lambda: bool(scenes_a) and len(clock_a) > 100, timeout=60)
     assert pb.spin_until(lambda: bool(scenes_b), timeout=60)
-    pa.spin_for(1.0)
+    seen = len(clock_a)
+    assert pa.spin_until(lambda: len(clock_a) > seen + 100, timeout=60)  # a while longer
     assert {json.loads(s.data)["seed"] for s in scenes_a} == {1}
     assert {json.loads(s.data)["seed"] for s in scenes_b} == {2}
     # Each graph holds one publisher of /clock: its own.
@@ -44,8 +45,8 @@ def test_two_graphs_on_different_domains_do_not_cross_talk(launch, probe_factory
 
 def test_killed_node_is_detected_and_reported(launch):
     graph = launch(quiet_sim(seed=3))
-    time.sleep(3.0)
     sim = graph.processes["sim"]
+    assert wait_for(lambda: any("sim ready" in line for line in sim.tail), timeout=60)
     os.kill(sim.popen.pid, signal.SIGKILL)
     assert graph.wait(timeout=20) is ExitReason.NODE_FAILED
     report = "\n".join(graph.events)
@@ -60,7 +61,7 @@ def test_restart_policy_brings_the_node_back(launch, probe_factory):
     assert probe.spin_until(lambda: bool(scenes), timeout=60)
     first_pid = graph.processes["sim"].popen.pid
     os.kill(first_pid, signal.SIGKILL)
-    assert graph.wait(timeout=2) is ExitReason.CLEAN  # still running after the restart
+    assert graph.wait(timeout=2) is None  # still running after the restart
     assert graph.processes["sim"].popen.pid != first_pid
     assert graph.processes["sim"].restarts == 1
     count = len(scenes)
@@ -77,10 +78,7 @@ def test_craft_launch_stops_cleanly_on_sigint(tmp_path):
         [sys.executable, "-c", "from craft_cli.main import main; main()", "launch", "sim",
          "--log-dir", str(tmp_path)], stderr=subprocess.PIPE, text=True)
     log = tmp_path / "sim.log"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not (log.exists() and "sim ready" in log.read_text()):
-        time.sleep(0.2)
-    assert "sim ready" in log.read_text()
+    assert wait_for(lambda: log.exists() and "sim ready" in log.read_text(), timeout=60)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err

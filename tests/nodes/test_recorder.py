@@ -91,7 +91,7 @@ def test_sigkill_mid_episode_keeps_earlier_bags_and_marks_the_interrupted_one(
     recorder = graph.processes["recorder"]
     os.kill(recorder.popen.pid, signal.SIGKILL)
     recorder.popen.wait(timeout=10)
-    assert graph.wait(timeout=1.0).name == "CLEAN"  # the policy restarted it
+    assert graph.wait(timeout=1.0) is None  # still running: the policy restarted it
     assert graph.processes["recorder"].restarts == 1
     bags = tmp_path / "bags"
     assert task.probe.spin_until(

@@ -22,6 +22,7 @@ from launch_py.domains import graph_environment
 from launch_py.graphs import collect_srp_graph
 from msgs_py import contract as c
 from msgs_py.messages import pose_of
+from tests.conftest import subscribed_topics_when_up
 
 pytestmark = pytest.mark.graph
 
@@ -31,17 +32,22 @@ def test_no_node_but_the_sim_reads_ground_truth(launch, probe_factory, tmp_path)
     probe = probe_factory(graph.domain_id)
     expected = {"sim", "recorder", "detector", "approach_sampler", "planner", "task_manager"}
 
-    def all_up() -> bool:
-        names = {n for n, _ in probe.node.get_node_names_and_namespaces()}
-        return expected <= names
-
-    assert probe.spin_until(all_up, timeout=60)
-    probe.spin_for(2.0)  # let every node finish creating its subscriptions
     readers: dict[str, set[str]] = {}
-    for name, ns in probe.node.get_node_names_and_namespaces():
-        if name in expected:
-            subs = probe.node.get_subscriber_names_and_types_by_node(name, ns)
+
+    def all_seen() -> bool:
+        """Every node constructed, and the probe has discovered all its subscriptions."""
+        names = {n for n, _ in probe.node.get_node_names_and_namespaces()}
+        for name in expected:
+            n = subscribed_topics_when_up(graph, name)
+            if n is None or name not in names:
+                return False
+            subs = probe.node.get_subscriber_names_and_types_by_node(name, "/")
             readers[name] = {topic for topic, _ in subs}
+            if len(readers[name]) < n:
+                return False
+        return True
+
+    assert probe.spin_until(all_seen, timeout=90), readers
     assert readers.keys() == expected
     assert any(t.startswith("/camera/table") for t in readers["detector"])
     for name, topics in readers.items():
@@ -89,10 +95,12 @@ def test_detector_finds_the_target_in_a_replay_without_sim(srp_bag, launch, prob
          str(srp_bag), "--rate", "0"], env=graph_environment(graph.domain_id),
         capture_output=True, text=True, timeout=180)
     assert result.returncode == 0, result.stderr
-    probe.spin_for(1.0)
-    found = [DetectionReport.from_json(m.data) for m in reports]
-    found = [r for r in found if r.found]
-    assert len(found) >= 10
+
+    def found_reports() -> list[DetectionReport]:
+        return [r for r in (DetectionReport.from_json(m.data) for m in reports) if r.found]
+
+    assert probe.spin_until(lambda: len(found_reports()) >= 10, timeout=60), len(reports)
+    found = found_reports()
     target = read_sidecar(srp_bag).target
     assert {r.target for r in found} == {target}
     # Ground truth from the bag (the test may read it; the detector never did).
