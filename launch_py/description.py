@@ -29,8 +29,9 @@ class NodeSpec:
     module: str
     name: str
     namespace: str = ""
-    parameter_files: tuple[Path, ...] = ()
-    parameters: Mapping[str, Any] = field(default_factory=dict)
+    parameter_files: tuple[Path, ...] = ()  # the graph's own files, applied first
+    parameters: Mapping[str, Any] = field(default_factory=dict)  # the graph's code, then these
+    user_files: tuple[Path, ...] = ()  # the user's files (`--params`), applied last: they win
     remappings: tuple[tuple[str, str], ...] = ()
     on_exit: OnExit = OnExit.SHUTDOWN
     max_restarts: int = 3
@@ -72,12 +73,15 @@ class LaunchDescription:
         raise LaunchError(f"graph {self.name!r} has no node {name!r}")
 
     def with_parameter_file(self, path: Path) -> LaunchDescription:
-        """The same graph with one more YAML parameter file applied to every node."""
+        """The same graph with a user's YAML parameter file applied to every node.
+
+        As in ROS 2 launch, the user's file wins over what the graph sets, in files or in code.
+        """
         return replace(self, nodes=tuple(
-            replace(n, parameter_files=(*n.parameter_files, path)) for n in self.nodes))
+            replace(n, user_files=(*n.user_files, path)) for n in self.nodes))
 
     def with_overrides(self, node: str, **params: Any) -> LaunchDescription:
-        """The same graph with parameter overrides for one node (applied last)."""
+        """The same graph with parameters set in code for one node (over the graph's own)."""
         spec = self.node(node)
         merged = {**spec.parameters, **params}
         return replace(self, nodes=tuple(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import fcntl
 import os
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
 from typing import IO
 
@@ -12,6 +13,7 @@ from launch_py.errors import LaunchError
 
 # 0-101 are safe on Linux with default DDS ports; 0 is everybody's default, so skip it.
 DOMAIN_RANGE = range(1, 102)
+DOMAIN_IDS = range(233)  # every valid ROS_DOMAIN_ID
 _LOCK_DIR = Path(tempfile.gettempdir()) / "craft-ros-domains"
 
 
@@ -40,7 +42,7 @@ def lease_domain(domain_id: int | None = None) -> DomainLease:
     """Claim a free domain id (or the given one) with a lock file that dies with the process."""
     _LOCK_DIR.mkdir(parents=True, exist_ok=True)
     candidates = [domain_id] if domain_id is not None else list(DOMAIN_RANGE)
-    if domain_id is not None and not 0 <= domain_id <= 232:
+    if domain_id is not None and domain_id not in DOMAIN_IDS:
         raise LaunchError(f"domain id {domain_id} out of range 0..232")
     start = os.getpid() % len(candidates)
     for d in candidates[start:] + candidates[:start]:
@@ -56,11 +58,22 @@ def lease_domain(domain_id: int | None = None) -> DomainLease:
     raise LaunchError("no free ROS domain id left")
 
 
+def ros_environment(domain_id: int | None, base: Mapping[str, str]) -> dict[str, str]:
+    """The ROS variables of a craft process: the domain (base's when None), and localhost-only
+    discovery unless base chose a range."""
+    if domain_id is not None and domain_id not in DOMAIN_IDS:
+        raise LaunchError(f"domain id {domain_id} out of range 0..232")
+    env = {"ROS_AUTOMATIC_DISCOVERY_RANGE": base.get("ROS_AUTOMATIC_DISCOVERY_RANGE",
+                                                     "LOCALHOST")}
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(domain_id)
+    return env
+
+
 def graph_environment(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
     """Environment of a graph's processes: its domain, localhost-only discovery."""
     env = dict(os.environ if base is None else base)
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env |= ros_environment(domain_id, env)
     env["PYTHONUNBUFFERED"] = "1"
     env["RCUTILS_COLORIZED_OUTPUT"] = "0"
     return env

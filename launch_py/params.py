@@ -55,15 +55,21 @@ def _flatten(prefix: str, params: Mapping[str, Any], out: dict[str, Any]) -> Non
             out[name] = v
 
 
-def resolve_parameters(spec: NodeSpec) -> dict[str, Any]:
-    """Flat parameters of one node: its files in order (wildcards first), then overrides."""
-    merged: dict[str, Any] = {"use_sim_time": spec.use_sim_time}
-    for path in spec.parameter_files:
+def _apply_files(spec: NodeSpec, paths: tuple[Path, ...], merged: dict[str, Any]) -> None:
+    for path in paths:
         entries = load_parameter_file(path)
         for key in sorted(entries, key=lambda k: 0 if "*" in k else 1):
             if _matches(key, spec):
                 _flatten("", entries[key], merged)
+
+
+def resolve_parameters(spec: NodeSpec) -> dict[str, Any]:
+    """Flat parameters of one node, later sources winning: the graph's files (each wildcards
+    first), the graph's code parameters, then the user's files (as in ROS 2 launch)."""
+    merged: dict[str, Any] = {"use_sim_time": spec.use_sim_time}
+    _apply_files(spec, spec.parameter_files, merged)
     _flatten("", spec.parameters, merged)
+    _apply_files(spec, spec.user_files, merged)
     return merged
 
 

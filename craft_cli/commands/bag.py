@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -34,6 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("path", type=Path)
     r.add_argument("--rate", type=float, default=1.0, help="playback speed (0 = max)")
     r.add_argument("--loop", action="store_true", help="start over at the end (time restarts)")
+    r.add_argument("--domain-id", type=int, default=None, metavar="N",
+                   help="ROS_DOMAIN_ID to publish on, e.g. a `craft launch` graph's (default: "
+                   "the environment's); discovery stays on this machine, as in craft launch")
     r.set_defaults(func=run_replay)
 
 
@@ -105,11 +109,13 @@ def run_sheet(args: argparse.Namespace) -> int:
 
 
 def run_replay(args: argparse.Namespace) -> int:
-    """Replay a bag onto the current ROS domain."""
+    """Replay a bag onto --domain-id (or the environment's domain), localhost discovery."""
+    from launch_py.domains import ros_environment
     from nodes.common import main_for
     from nodes.replay_node import ReplayNode
 
     bag_info(args.path)  # fail early, in one line, on a bad bag
+    os.environ.update(ros_environment(args.domain_id, os.environ))  # read by rclpy.init
     ros_args = ["--ros-args", "-p", f"bag:={args.path.resolve()}", "-p", f"rate:={args.rate}",
                 "-p", f"loop:={'true' if args.loop else 'false'}"]
     return main_for(ReplayNode, "replay", ["craft-replay", *ros_args])

@@ -36,6 +36,17 @@ def test_namespaced_node_matches_its_fqn_only(tmp_path):
     assert spec.fqn == "/r1/sim"
 
 
+def test_users_file_wins_over_what_the_graph_sets_in_code(tmp_path):
+    path = write(tmp_path, "recorder:\n  ros__parameters:\n    out_dir: /some/dir\n"
+                           "sim:\n  ros__parameters:\n    seed: 7\n")
+    desc = get_graph("record").with_overrides("sim", seed=3).with_parameter_file(path)
+    assert resolve_parameters(desc.node("recorder"))["out_dir"] == "/some/dir"
+    assert resolve_parameters(desc.node("sim"))["seed"] == 7
+    # Without the user's file, the graph's code wins over the graph's own file (seed: 0).
+    assert resolve_parameters(get_graph("sim").with_overrides("sim", seed=3).node("sim"))[
+        "seed"] == 3
+
+
 @pytest.mark.parametrize(("text", "message"), [
     ("sim: [unclosed\n", r"line \d+: invalid YAML"),
     ("- 1\n- 2\n", "top level must map"),

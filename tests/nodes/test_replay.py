@@ -12,7 +12,6 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from craft_ros.bags.reader import verify_bag
-from launch_py.domains import graph_environment
 from launch_py.graphs import recorder_graph
 from msgs_py import contract as c
 
@@ -33,10 +32,13 @@ def test_replay_then_rerecord_gives_identical_counts_and_payloads(
     probe = probe_factory(graph.domain_id)
     status = probe.subscribe(c.RECORDER_STATUS)
     assert probe.spin_until(lambda: bool(status), timeout=60)
-    env = graph_environment(graph.domain_id)
+    # The graph's domain from --domain-id alone: the environment names another, no discovery.
+    env = {k: v for k, v in os.environ.items() if k != "ROS_AUTOMATIC_DISCOVERY_RANGE"}
+    env["ROS_DOMAIN_ID"] = str(graph.domain_id + 1)
     result = subprocess.run(
         [sys.executable, "-c", "from craft_cli.main import main; main()", "replay",
-         str(recorded_bag), "--rate", "0"], env=env, capture_output=True, text=True, timeout=180)
+         str(recorded_bag), "--rate", "0", "--domain-id", str(graph.domain_id)],
+        env=env, capture_output=True, text=True, timeout=180)
     assert result.returncode == 0, result.stderr
     again = tmp_path / "again" / recorded_bag.name
     assert probe.spin_until(lambda: (again / "metadata.yaml").exists(), timeout=30)
@@ -59,3 +61,12 @@ def test_replay_of_a_broken_bag_is_a_one_line_error(tmp_path):
          str(tmp_path)], capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert result.stderr.strip().count("\n") == 0, result.stderr
+
+
+def test_replay_onto_an_invalid_domain_is_a_one_line_error(recorded_bag):
+    result = subprocess.run(
+        [sys.executable, "-c", "from craft_cli.main import main; main()", "replay",
+         str(recorded_bag), "--domain-id", "500"], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert result.stderr.strip().count("\n") == 0, result.stderr
+    assert "domain id 500 out of range" in result.stderr
