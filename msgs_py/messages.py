@@ -8,12 +8,9 @@ from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped
 from numpy.typing import NDArray
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Header, String
-
-from craft_ros.geometry import Pose
 
 
 class MessageError(ValueError):
@@ -87,20 +84,20 @@ def camera_info(k: NDArray[np.float64], width: int, height: int, ns: int,
     )
 
 
-def pose_stamped(pose: Pose, ns: int, frame_id: str) -> PoseStamped:
-    """geometry_msgs/PoseStamped of a Pose."""
-    msg = PoseStamped(header=header(ns, frame_id))
-    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = pose.position
-    o = msg.pose.orientation
-    o.x, o.y, o.z, o.w = pose.orientation
-    return msg
-
-
-def pose_of(msg: Any) -> Pose:
-    """Pose of a geometry_msgs/Pose or PoseStamped."""
+def pose_fields(msg: Any) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+    """(position, orientation xyzw) of a geometry_msgs/Pose or PoseStamped."""
     p = msg.pose if hasattr(msg, "pose") else msg
-    return Pose((p.position.x, p.position.y, p.position.z),
-                (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w))
+    return ((p.position.x, p.position.y, p.position.z),
+            (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w))
+
+
+def pose_of(msg: Any) -> Any:
+    """Transitional: use nodes.poses.pose_of. Kept (with a call-time import, so msgs_py
+    imports nothing of ours when loaded) until nodes/task_manager_node.py and
+    nodes/policy_node.py import it from there."""
+    from craft_ros.geometry import Pose
+
+    return Pose(*pose_fields(msg))
 
 
 def joint_state(names: tuple[str, ...], q: list[float], dq: list[float], effort: list[float],

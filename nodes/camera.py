@@ -9,8 +9,9 @@ from numpy.typing import NDArray
 
 from craft_ros.geometry import Pose
 from msgs_py import contract as c
-from msgs_py.messages import from_time, image_array, pose_of
+from msgs_py.messages import from_time, image_array
 from nodes.common import LoopNode, subscription
+from nodes.poses import pose_of
 
 
 class CameraView:

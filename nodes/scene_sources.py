@@ -10,8 +10,8 @@ from craft_ros.collision import PlanningScene
 from craft_ros.geometry import Pose
 from craft_ros.grasp_planning import workspace_scene
 from msgs_py import contract as c
-from msgs_py.messages import pose_of
 from nodes.common import LoopNode, subscription
+from nodes.poses import pose_of
 
 
 class SceneSource(Protocol):

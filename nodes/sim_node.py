@@ -33,6 +33,7 @@ from craft_ros.types import Split
 from msgs_py import contract as c
 from msgs_py import messages as m
 from nodes.common import declare_config, main_for, publisher, qos_profile, subscription
+from nodes.poses import pose_stamped
 from sim_bridge.world import CameraConfig, SimWorld
 
 
@@ -229,7 +230,7 @@ class SimNode(Node):
         self.pub_scene.publish(String(data=json.dumps(payload, sort_keys=True)))
         _color, _depth, _info, _pose = c.camera_topics("table")
         self.pub_camera["table"][3].publish(
-            m.pose_stamped(self.world.camera_pose("table"), self.now_ns, c.BASE_FRAME))
+            pose_stamped(self.world.camera_pose("table"), self.now_ns, c.BASE_FRAME))
         self.get_logger().info(
             f"scene seed={seed} split={split.value}: target {scene.target}, "
             f"{len(scene.objects)} objects")
@@ -255,7 +256,7 @@ class SimNode(Node):
             j = world.joints()
             self.pub_joints.publish(m.joint_state(c.JOINT_NAMES, j.position, j.velocity,
                                                   j.effort, now))
-            self.pub_ee.publish(m.pose_stamped(world.ee_pose(), now, c.BASE_FRAME))
+            self.pub_ee.publish(pose_stamped(world.ee_pose(), now, c.BASE_FRAME))
         if step % (cfg.physics_hz // cfg.camera_hz) == 0:
             if cfg.cameras_enabled:
                 for cam in c.CAMERAS:
@@ -287,7 +288,7 @@ class SimNode(Node):
         pub_info.publish(m.camera_info(self._k, self.config.image_width,
                                        self.config.image_height, now, fid))
         if cam != "table":
-            pub_pose.publish(m.pose_stamped(frame.pose, now, c.BASE_FRAME))
+            pub_pose.publish(pose_stamped(frame.pose, now, c.BASE_FRAME))
 
     def publish_objects(self, now: int) -> None:
         """Ground-truth object poses as markers (text = object name)."""
@@ -296,7 +297,7 @@ class SimNode(Node):
             obj = get_object(name)
             mk = Marker(header=m.header(now, c.BASE_FRAME), ns="objects", id=i, text=name,
                         type=_MARKER_TYPES[obj.shape], action=Marker.ADD)
-            mk.pose = m.pose_stamped(pose, now, c.BASE_FRAME).pose
+            mk.pose = pose_stamped(pose, now, c.BASE_FRAME).pose
             sx, sy, sz = obj.size
             if obj.shape is Shape.BOX:
                 mk.scale.x, mk.scale.y, mk.scale.z = sx, sy, sz

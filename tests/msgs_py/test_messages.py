@@ -9,12 +9,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import String
 
-from craft_ros.geometry import Pose, quat_from_euler
 from msgs_py.messages import (
     MessageError,
     camera_info,
@@ -25,8 +23,6 @@ from msgs_py.messages import (
     joint_state,
     json_string,
     parse_json_string,
-    pose_of,
-    pose_stamped,
     rgb_image,
     to_time,
 )
@@ -222,19 +218,6 @@ def test_header():
 
 
 # --- poses and joint states -----------------------------------------------------------------
-
-
-def test_pose_stamped_round_trip():
-    pose = Pose((0.5, -0.25, 1.125), quat_from_euler(0.1, -0.2, 2.0))
-    msg = pose_stamped(pose, NS, "panda_link0")
-    assert isinstance(msg, PoseStamped)
-    assert msg.header.frame_id == "panda_link0"
-    assert from_time(msg.header.stamp) == NS
-    for m in (msg, cdr_round_trip(msg, PoseStamped)):
-        back = pose_of(m)
-        assert back.position == pose.position
-        assert back.orientation == pose.orientation
-        assert pose_of(m.pose) == back  # a bare geometry_msgs/Pose too
 
 
 def test_joint_state():

@@ -14,11 +14,11 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from craft_ros.geometry import Pose
 from launch_py.graphs import sim_graph
 from msgs_py import contract as c
-from msgs_py.messages import from_time, image_array, msg_class, pose_of, to_time
+from msgs_py.messages import from_time, image_array, msg_class, to_time
 from nodes.common import qos_profile
+from nodes.poses import pose_of
 
 pytestmark = pytest.mark.graph
 
@@ -179,12 +179,3 @@ def test_executes_joint_trajectory_and_gripper_command(launch, probe_factory):
     np.testing.assert_allclose(final[:7], goal, atol=0.01)
     assert final[7] + final[8] == pytest.approx(0.02, abs=0.002)
     assert math.isfinite(final[0])
-
-
-def test_pose_helpers_round_trip():
-    pose = Pose((0.1, 0.2, 0.3), (0.0, 0.0, math.sin(0.2), math.cos(0.2)))
-    from msgs_py.messages import pose_stamped
-
-    back = pose_of(pose_stamped(pose, 5, "x"))
-    np.testing.assert_allclose(back.position, pose.position)
-    np.testing.assert_allclose(back.orientation, pose.orientation)

@@ -21,7 +21,7 @@ from launch_py.description import LaunchDescription, NodeSpec
 from launch_py.domains import graph_environment
 from launch_py.graphs import collect_srp_graph
 from msgs_py import contract as c
-from msgs_py.messages import pose_of
+from nodes.poses import pose_of
 from tests.conftest import subscribed_topics_when_up
 
 pytestmark = pytest.mark.graph
