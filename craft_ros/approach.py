@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from craft_ros.codec import CodecError, Message
 from craft_ros.collision import CollisionChecker
 from craft_ros.errors import CraftError
 from craft_ros.geometry import Pose, matrix_to_quat
@@ -22,6 +23,38 @@ FloatArray = NDArray[np.float64]
 
 class ApproachError(CraftError):
     """No reachable, collision-free approach pose was found."""
+
+
+@dataclass(frozen=True)
+class ApproachRequest(Message):
+    """/craft/approach/request: sample an approach pose from detections newer than after_ns."""
+
+    request_id: str
+    after_ns: int = 0
+    seed: int | None = None  # None: the sampler's own seed
+
+    def __post_init__(self) -> None:
+        if not self.request_id:
+            raise CodecError("request_id is empty")
+
+
+@dataclass(frozen=True)
+class ApproachResult(Message):
+    """/craft/approach/result: the sampled approach (ok) or why there is none."""
+
+    request_id: str
+    ok: bool
+    reason: str = ""
+    pose: Pose | None = None
+    q: tuple[float, ...] = ()
+    distance: float = 0.0
+    tries: int = 0
+    target: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the detected target position
+    detection_stamp_ns: int = 0
+
+    def __post_init__(self) -> None:
+        if self.ok and (self.pose is None or len(self.q) != 7):
+            raise CodecError("an ok approach result needs a pose and 7 joint values q")
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass, field, replace
 from enum import StrEnum
 from typing import Any
 
+from craft_ros.codec import CodecError, Message
 from craft_ros.errors import CraftError
 from craft_ros.types import EpisodeKind, Split, Stage
 
@@ -148,16 +149,51 @@ def end_event(episode_id: str, success: bool | None, score: float | None,
             "score": score, "info": info}
 
 
-def parse_event(payload: dict[str, Any]) -> tuple[EpisodeEvent, dict[str, Any]]:
-    """Kind and body of an event payload."""
-    try:
-        kind = EpisodeEvent(str(payload.get("event")))
-    except ValueError:
-        raise EpisodeError(f"unknown episode event {payload.get('event')!r}") from None
-    if "episode_id" not in payload:
-        raise EpisodeError("episode event lacks episode_id")
-    check_episode_id(str(payload["episode_id"]))
-    return kind, payload
+@dataclass(frozen=True)
+class EpisodeMessage(Message):
+    """/craft/episode: BEGIN carries the episode's summary fields, END its outcome."""
+
+    event: EpisodeEvent
+    episode_id: str
+    kind: EpisodeKind | None = None
+    seed: int | None = None
+    split: Split | None = None
+    target: str = ""
+    instruction: str = ""
+    success: bool | None = None
+    score: float | None = None
+    segments: tuple[tuple[int, int, Stage], ...] = ()
+    start_ns: int = 0
+    end_ns: int = 0
+    status: BagStatus = BagStatus.RECORDING
+    info: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        try:
+            check_episode_id(self.episode_id)
+        except EpisodeError as e:
+            raise CodecError(str(e)) from None
+        if self.event is EpisodeEvent.BEGIN and None in (self.kind, self.seed, self.split):
+            raise CodecError("a begin event needs kind, seed and split")
+
+
+class RecorderState(StrEnum):
+    """What the recorder is doing (/craft/recorder/status)."""
+
+    IDLE = "idle"
+    RECORDING = "recording"
+    ERROR = "error"  # a bag could not be opened or written; reason says why
+
+
+@dataclass(frozen=True)
+class RecorderStatus(Message):
+    """/craft/recorder/status (latched)."""
+
+    state: RecorderState
+    episode_id: str = ""
+    bag: str = ""
+    reason: str = ""
+    messages: int = 0
 
 
 def segments_from_transitions(transitions: list[tuple[int, Stage]], start_ns: int,

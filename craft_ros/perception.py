@@ -8,7 +8,6 @@ corrected for the fact that a camera sees only the near side of an object.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol
@@ -18,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from craft_ros.catalog import CATALOG, CatalogObject
+from craft_ros.codec import Message
 from craft_ros.geometry import Pose
 
 FloatArray = NDArray[np.float64]
@@ -186,7 +186,7 @@ def target_from_instruction(instruction: str) -> CatalogObject | None:
 
 
 @dataclass(frozen=True)
-class DetectionReport:
+class DetectionReport(Message):
     """What the detector node publishes on /craft/detection for every table frame."""
 
     stamp_ns: int
@@ -196,19 +196,3 @@ class DetectionReport:
     confidence: float = 0.0
     box: tuple[int, int, int, int] = (0, 0, 0, 0)
     reason: str = ""
-
-    def to_json(self) -> str:
-        """Compact JSON."""
-        return json.dumps({"stamp_ns": self.stamp_ns, "target": self.target,
-                           "found": self.found, "position": list(self.position),
-                           "confidence": self.confidence, "box": list(self.box),
-                           "reason": self.reason}, sort_keys=True)
-
-    @staticmethod
-    def from_json(text: str) -> DetectionReport:
-        """Parse to_json output (ValueError on malformed input)."""
-        d = json.loads(text)
-        p, b = d["position"], d["box"]
-        return DetectionReport(int(d["stamp_ns"]), str(d["target"]), bool(d["found"]),
-                               (float(p[0]), float(p[1]), float(p[2])), float(d["confidence"]),
-                               (int(b[0]), int(b[1]), int(b[2]), int(b[3])), str(d["reason"]))

@@ -2,13 +2,17 @@
 
 A node that exits on its own is reported with its last log lines; its OnExit policy then
 restarts it or shuts the graph down. SIGINT/SIGTERM to the launcher forward SIGINT to every
-node, then escalate to SIGTERM and SIGKILL for nodes that do not stop in time.
+node, then escalate to SIGTERM and SIGKILL for nodes that do not stop in time. If the launcher
+itself dies (even by SIGKILL), every node leaves on its own: nodes.common.watch_parent reads
+the launcher's pid from CRAFT_PARENT_PID. Start graphs from the main thread: the kernel's
+parent-death signal follows the thread that spawned the node.
 """
 
 from __future__ import annotations
 
 import collections
 import contextlib
+import os
 import signal
 import subprocess
 import sys
@@ -27,6 +31,7 @@ from launch_py.errors import LaunchError
 from launch_py.params import resolve_parameters, write_parameter_file
 
 TAIL_LINES = 20
+PARENT_PID_ENV = "CRAFT_PARENT_PID"  # read by nodes.common.watch_parent
 
 
 class ExitReason(int, Enum):
@@ -36,6 +41,15 @@ class ExitReason(int, Enum):
     NODE_FAILED = 1  # a node died and its policy shut the graph down
     CONFIG = 2  # bad parameters or description: nothing ran (or a node refused its config)
     INTERRUPTED = 130  # stopped by SIGINT/SIGTERM (same as CLEAN for a clean stop)
+
+
+@dataclass(frozen=True)
+class NodeFailure:
+    """The node whose exit ended the graph: its name, exit code and last output line."""
+
+    node: str
+    code: int
+    last_line: str
 
 
 @dataclass
@@ -78,6 +92,7 @@ class Launcher:
         self.echo = echo
         self.processes: dict[str, NodeProcess] = {}
         self.events: list[str] = []
+        self.failure: NodeFailure | None = None
         self._stopping = False
         self._params: dict[str, Path] = {}
         # Resolve every node's parameters before starting anything: a bad file starts nothing.
@@ -106,7 +121,8 @@ class Launcher:
     def _spawn(self, spec: NodeSpec, restarts: int = 0) -> NodeProcess:
         log_path = self.log_dir / f"{spec.name}.log"
         popen = subprocess.Popen(
-            node_command(spec, self._params[spec.name]), env=graph_environment(self.domain_id),
+            node_command(spec, self._params[spec.name]),
+            env={**graph_environment(self.domain_id), PARENT_PID_ENV: str(os.getpid())},
             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
             text=True, bufsize=1, start_new_session=True)
         proc = NodeProcess(spec, popen, log_path, collections.deque(maxlen=TAIL_LINES), restarts)
@@ -116,21 +132,31 @@ class Launcher:
 
     def _pump(self, proc: NodeProcess) -> None:
         assert proc.popen.stdout is not None
-        with open(proc.log_path, "a") as log:
-            for line in proc.popen.stdout:
-                line = line.rstrip("\n")
-                if not line or line.startswith(("pybullet build time", "argv[0]")):
-                    continue
-                proc.tail.append(line)
-                log.write(line + "\n")
-                log.flush()
-                if self.echo is not None:
+        log: IO[str] | None = None
+        with contextlib.suppress(OSError):
+            log = open(proc.log_path, "a")  # noqa: SIM115 - closed below
+        for line in proc.popen.stdout:  # drained to the end even when the log cannot be written
+            line = line.rstrip("\n")
+            if not line or line.startswith(("pybullet build time", "argv[0]")):
+                continue
+            proc.tail.append(line)
+            if log is not None:
+                try:
+                    log.write(line + "\n")
+                    log.flush()
+                except OSError:  # a full disk: keep the tail in memory only
+                    _close(log)
+                    log = None
+            if self.echo is not None:
+                with contextlib.suppress(OSError):  # a closed terminal
                     print(f"[{proc.spec.name}] {line}", file=self.echo, flush=True)
+        _close(log)
 
     def _report(self, message: str) -> None:
         self.events.append(message)
         if self.echo is not None:
-            print(f"[launch] {message}", file=self.echo, flush=True)
+            with contextlib.suppress(OSError):
+                print(f"[launch] {message}", file=self.echo, flush=True)
 
     def poll(self) -> ExitReason | None:
         """Handle nodes that exited; an ExitReason when the graph must stop, else None."""
@@ -151,6 +177,8 @@ class Launcher:
             elif policy is OnExit.IGNORE:
                 del self.processes[name]
             else:
+                self.failure = NodeFailure(proc.spec.name, code,
+                                           proc.tail[-1] if proc.tail else "")
                 if code == 2:
                     return ExitReason.CONFIG
                 return ExitReason.CLEAN if code == 0 else ExitReason.NODE_FAILED

@@ -8,23 +8,32 @@ depth planning scene (seeded, so the same seed gives the same poses), and answer
 
 from __future__ import annotations
 
-import json
 import sys
 from collections import deque
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
-from std_msgs.msg import String
 
-from craft_ros.approach import ApproachError, ApproachParams, sample_approach
+from craft_ros.approach import (
+    ApproachError,
+    ApproachParams,
+    ApproachRequest,
+    ApproachResult,
+    sample_approach,
+)
 from craft_ros.collision import CollisionChecker
 from craft_ros.errors import ConfigError, CraftError
-from craft_ros.motion import pose_dict
 from craft_ros.perception import DetectionReport
 from msgs_py import contract as c
 from nodes.arm import ArmInterface
-from nodes.common import LoopNode, declare_config, main_for, publisher, subscription
+from nodes.common import (
+    LoopNode,
+    declare_config,
+    main_for,
+    message_subscription,
+    publish_message,
+    publisher,
+)
 from nodes.depth_scene import DepthScene
 
 
@@ -52,30 +61,14 @@ class ApproachSamplerNode(LoopNode):
         self.arm = ArmInterface(self)
         self.depth = DepthScene(self, lambda: self.arm.q)
         self.reports: deque[DetectionReport] = deque(maxlen=30)
-        self.requests: deque[dict[str, Any]] = deque()
-        subscription(self, c.DETECTION, self.on_detection)
-        subscription(self, c.APPROACH_REQUEST, self.on_request)
+        self.requests: deque[ApproachRequest] = deque()
+        message_subscription(self, c.DETECTION, DetectionReport, self.reports.append)
+        message_subscription(self, c.APPROACH_REQUEST, ApproachRequest, self.requests.append)
         self.pub_result = publisher(self, c.APPROACH_RESULT)
 
-    def on_detection(self, msg: String) -> None:
-        try:
-            self.reports.append(DetectionReport.from_json(msg.data))
-        except (ValueError, KeyError) as e:
-            self.get_logger().error(f"bad detection report: {e}")
-
-    def on_request(self, msg: String) -> None:
-        try:
-            req = json.loads(msg.data)
-            self.requests.append({"request_id": str(req["request_id"]),
-                                  "after_ns": int(req.get("after_ns", 0)),
-                                  "seed": int(req.get("seed", self.config.seed))})
-        except (ValueError, KeyError, TypeError) as e:
-            self.get_logger().error(f"bad approach request: {e}")
-
-    def answer(self, request_id: str, ok: bool, **fields: Any) -> None:
+    def answer(self, result: ApproachResult) -> None:
         """Publish a result."""
-        self.pub_result.publish(String(data=json.dumps(
-            {"request_id": request_id, "ok": ok, **fields}, sort_keys=True)))
+        publish_message(self.pub_result, result)
 
     def tick(self) -> None:
         if self.requests:
@@ -83,33 +76,35 @@ class ApproachSamplerNode(LoopNode):
             try:
                 self.serve(req)
             except CraftError as e:
-                self.answer(req["request_id"], False, reason=str(e))
+                self.answer(ApproachResult(req.request_id, False, reason=str(e)))
 
-    def serve(self, req: dict[str, Any]) -> None:
+    def serve(self, req: ApproachRequest) -> None:
         """Sample one approach pose for a request."""
-        after = req["after_ns"]
+        after = req.after_ns
         self.spin_until(lambda: any(r.stamp_ns > after for r in self.reports),
                         self.config.detection_timeout_s, "a detection report")
         fresh = [r for r in self.reports if r.stamp_ns > after]
         found = [r for r in fresh if r.found]
         if not found:
-            self.answer(req["request_id"], False, reason=f"target not located: {fresh[-1].reason}")
+            self.answer(ApproachResult(req.request_id, False,
+                                       reason=f"target not located: {fresh[-1].reason}"))
             return
         report = found[-1]
         self.depth.target = report
         self.arm.wait_ready()
         self.spin_until(self.depth.ready, 10.0, "a depth frame")
         checker = CollisionChecker(self.depth.scene(), margin=self.config.margin)
-        rng = np.random.default_rng([req["seed"], 11])
+        rng = np.random.default_rng([self.config.seed if req.seed is None else req.seed, 11])
         params = ApproachParams(distance=(self.config.min_distance, self.config.max_distance))
         try:
             ap = sample_approach(report.position, self.arm.current(), checker, rng, params)
         except ApproachError as e:
-            self.answer(req["request_id"], False, reason=str(e))
+            self.answer(ApproachResult(req.request_id, False, reason=str(e)))
             return
-        self.answer(req["request_id"], True, pose=pose_dict(ap.pose), q=list(ap.q),
-                    distance=ap.distance, tries=ap.tries, target=list(report.position),
-                    detection_stamp_ns=report.stamp_ns)
+        self.answer(ApproachResult(req.request_id, True, pose=ap.pose,
+                                   q=tuple(float(v) for v in ap.q), distance=float(ap.distance),
+                                   tries=ap.tries, target=report.position,
+                                   detection_stamp_ns=report.stamp_ns))
 
 
 def main(args: list[str] | None = None) -> None:

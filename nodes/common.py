@@ -1,10 +1,15 @@
-"""What every node shares: QoS from the contract, typed parameters, and main()."""
+"""What every node shares: QoS from the contract, typed parameters, the message codec, and
+main() (which also makes every node leave when its launcher is gone)."""
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import enum
+import os
+import signal
 import sys
+import threading
 import time
 import typing
 from collections.abc import Callable
@@ -15,12 +20,15 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
 
+from craft_ros.codec import CodecError, Message
 from craft_ros.errors import ConfigError, CraftError
 from msgs_py.contract import Durability, QoS, Reliability, Topic
 from msgs_py.messages import msg_class
 
 C = TypeVar("C")
+M = TypeVar("M", bound=Message)
 UP_MARK = "node up, subscribed to"  # logged once a node is constructed, then "<N> topics"
 
 
@@ -48,6 +56,27 @@ def subscription(node: Node, topic: Topic, callback: Callable[[Any], None],
     """A subscription to a contract topic with its type and QoS."""
     return node.create_subscription(msg_class(topic.type), topic.name, callback,
                                     qos_profile(topic.qos), raw=raw)
+
+
+def message_subscription(node: Node, topic: Topic, cls: type[M],
+                         callback: Callable[[M], None]) -> Any:
+    """A subscription to a JSON String topic: each message checked by the codec; a malformed
+    one is logged with its topic and dropped, so no message can crash the node."""
+
+    def on_message(msg: Any) -> None:
+        try:
+            value = cls.from_json(msg.data)
+        except CodecError as e:
+            node.get_logger().error(f"dropped malformed message on {topic.name}: {e}")
+            return
+        callback(value)
+
+    return subscription(node, topic, on_message)
+
+
+def publish_message(pub: Any, message: Message) -> None:
+    """Publish a codec message as std_msgs/String."""
+    pub.publish(String(data=message.to_json()))
 
 
 _ARRAY_TYPES = {
@@ -146,8 +175,53 @@ class NodeTimeoutError(CraftError):
     """A node waited too long for the graph."""
 
 
+class FatalNodeError(CraftError):
+    """An error no restart of the graph can fix (the node exits with EXIT_FATAL)."""
+
+
+EXIT_CONFIG = 2  # bad parameters: nothing ran
+EXIT_FATAL = 3  # FatalNodeError: e.g. the recorder cannot write
+EXIT_ORPHANED = 4  # the launcher died and the node did not stop on SIGINT in time
+
+# Set by launch_py.launcher in every node's environment: the pid of the launching process.
+PARENT_PID_ENV = "CRAFT_PARENT_PID"
+_PR_SET_PDEATHSIG = 1
+
+
+def watch_parent(grace_s: float = 5.0, period_s: float = 0.5) -> None:
+    """Leave when the launcher is gone, however it ended (SIGKILL included).
+
+    The kernel sends SIGINT when the parent dies (prctl PR_SET_PDEATHSIG), which shuts rclpy
+    down cleanly; a watchdog thread backs that up by polling the parent pid, and hard-exits a
+    node that has not stopped grace_s after the signal. No-op outside a launcher.
+    """
+    expected = os.environ.get(PARENT_PID_ENV, "")
+    if not expected.isdigit():
+        return
+    parent = int(expected)
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGINT, 0, 0, 0)
+
+    def watch() -> None:
+        while os.getppid() == parent:  # a parent that died before prctl is caught here too
+            time.sleep(period_s)
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(grace_s)
+        print("error: launcher gone and the node did not stop; exiting", file=sys.stderr,
+              flush=True)
+        os._exit(EXIT_ORPHANED)
+
+    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
+
+
 def main_for(make_node: Callable[[], Node], name: str, args: list[str] | None = None) -> int:
-    """Standard node main: init, build (config errors: one line, exit 2), spin, shut down."""
+    """Standard node main: init, build, spin, shut down.
+
+    Errors a user or the machine causes end in one line, never a traceback: config errors
+    exit EXIT_CONFIG, FatalNodeError EXIT_FATAL, any other CraftError 1.
+    """
+    watch_parent()
     rclpy.init(args=args)
     node: Node | None = None
     try:
@@ -155,7 +229,7 @@ def main_for(make_node: Callable[[], Node], name: str, args: list[str] | None = 
             node = make_node()
         except ConfigError as e:
             print(f"error: {name}: {e}", file=sys.stderr, flush=True)
-            return 2
+            return EXIT_CONFIG
         # Constructed: every subscription exists. Tests wait on this line, not on sleeps.
         topics = {sub.topic_name for sub in node.subscriptions}
         node.get_logger().info(f"{UP_MARK} {len(topics)} topics")
@@ -166,6 +240,9 @@ def main_for(make_node: Callable[[], Node], name: str, args: list[str] | None = 
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except CraftError as e:
+        print(f"error: {name}: {e}", file=sys.stderr, flush=True)
+        return EXIT_FATAL if isinstance(e, FatalNodeError) else 1
     finally:
         if node is not None:
             node.destroy_node()

@@ -6,7 +6,6 @@ from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
-from std_msgs.msg import String
 
 from craft_ros.collision import Box, CollisionChecker, PlanningScene
 from craft_ros.geometry import Pose
@@ -21,7 +20,7 @@ from craft_ros.perception import DetectionReport
 from craft_ros.workspace import TRAY
 from msgs_py import contract as c
 from nodes.camera import CameraView
-from nodes.common import LoopNode, subscription
+from nodes.common import LoopNode, message_subscription
 
 TARGET_FREE_RADIUS = 0.045  # m kept free around the detected target centre
 
@@ -36,13 +35,9 @@ class DepthScene:
         self.params = params or OccupancyParams()
         self.target: DetectionReport | None = None
         self._robot = CollisionChecker(PlanningScene(), self_collision=False)
-        subscription(node, c.DETECTION, self._on_detection)
+        message_subscription(node, c.DETECTION, DetectionReport, self._on_detection)
 
-    def _on_detection(self, msg: String) -> None:
-        try:
-            report = DetectionReport.from_json(msg.data)
-        except (ValueError, KeyError):
-            return
+    def _on_detection(self, report: DetectionReport) -> None:
         if report.found:
             self.target = report
 

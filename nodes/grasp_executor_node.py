@@ -13,18 +13,24 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from std_msgs.msg import String
 
 from craft_ros.collision import CollisionChecker
 from craft_ros.errors import ConfigError, CraftError
 from craft_ros.geometry import Pose
 from craft_ros.grasp_planning import grasp_contacts
 from craft_ros.kinematics import fk_pose
-from craft_ros.motion import GraspRequest, GraspStatus, MotionMessageError, MotionState
+from craft_ros.motion import GraspRequest, GraspStatus, MotionState
 from craft_ros.planning import Limits, plan_cartesian, time_parameterize
 from msgs_py import contract as c
 from nodes.arm import ArmInterface
-from nodes.common import LoopNode, declare_config, main_for, publisher, subscription
+from nodes.common import (
+    LoopNode,
+    declare_config,
+    main_for,
+    message_subscription,
+    publish_message,
+    publisher,
+)
 from nodes.scene_sources import GroundTruthScene
 
 
@@ -56,19 +62,13 @@ class GraspExecutorNode(LoopNode):
         self.scene_source = GroundTruthScene(self)
         self.pub_status = publisher(self, c.GRASP_STATUS)
         self.requests: deque[GraspRequest] = deque()
-        subscription(self, c.GRASP_REQUEST, self.on_request)
+        message_subscription(self, c.GRASP_REQUEST, GraspRequest, self.requests.append)
         s = self.config.speed
         self.limits = Limits().scaled(s, s, s)
 
-    def on_request(self, msg: String) -> None:
-        try:
-            self.requests.append(GraspRequest.from_json(msg.data))
-        except MotionMessageError as e:
-            self.get_logger().error(f"ignoring grasp request: {e}")
-
     def report(self, status: GraspStatus) -> None:
         """Publish a status (and log failures)."""
-        self.pub_status.publish(String(data=status.to_json()))
+        publish_message(self.pub_status, status)
         if status.state is MotionState.FAILED:
             self.get_logger().warning(f"{status.request_id}: {status.reason}")
 

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
-from std_msgs.msg import String
 
 from craft_ros.collision import Box, CollisionChecker
 from craft_ros.errors import ConfigError, CraftError
@@ -24,7 +23,6 @@ from craft_ros.grasp_planning import object_box
 from craft_ros.kinematics import IKOptions
 from craft_ros.motion import (
     MotionKind,
-    MotionMessageError,
     MotionRequest,
     MotionState,
     MotionStatus,
@@ -40,7 +38,14 @@ from craft_ros.planning import (
 from craft_ros.trajectory import JointTrajectory
 from msgs_py import contract as c
 from nodes.arm import ArmInterface
-from nodes.common import LoopNode, declare_config, main_for, publisher, subscription
+from nodes.common import (
+    LoopNode,
+    declare_config,
+    main_for,
+    message_subscription,
+    publish_message,
+    publisher,
+)
 from nodes.depth_scene import DepthScene
 from nodes.scene_sources import GroundTruthScene, SceneSource
 
@@ -82,7 +87,7 @@ class PlannerNode(LoopNode):
         self.scene_source: SceneSource = self._make_scene_source()
         self.pub_status = publisher(self, c.MOTION_STATUS)
         self.requests: deque[MotionRequest] = deque()
-        subscription(self, c.MOTION_REQUEST, self.on_request)
+        message_subscription(self, c.MOTION_REQUEST, MotionRequest, self.requests.append)
         self.limits = Limits().scaled(self.config.speed, self.config.speed, self.config.speed)
         self.get_logger().info(f"planner ready (scene from {self.config.scene_source.value})")
 
@@ -91,15 +96,9 @@ class PlannerNode(LoopNode):
             return GroundTruthScene(self)
         return DepthScene(self, lambda: self.arm.q)
 
-    def on_request(self, msg: String) -> None:
-        try:
-            self.requests.append(MotionRequest.from_json(msg.data))
-        except MotionMessageError as e:
-            self.get_logger().error(f"ignoring motion request: {e}")
-
     def report(self, status: MotionStatus) -> None:
         """Publish a status (and log failures)."""
-        self.pub_status.publish(String(data=status.to_json()))
+        publish_message(self.pub_status, status)
         if status.state is MotionState.FAILED:
             self.get_logger().warning(f"{status.request_id}: {status.reason}")
 

@@ -10,7 +10,6 @@ joints, and the gripper open or closed. It acts only while an episode is running
 from __future__ import annotations
 
 import functools
-import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +20,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 
+from craft_ros.codec import CodecError
+from craft_ros.episode import EpisodeEvent, EpisodeMessage
 from craft_ros.errors import ConfigError, CraftError
 from craft_ros.geometry import Pose, matrix_to_quat, quat_to_matrix
 from craft_ros.kinematics import Q_MAX, Q_MIN, IKError, IKOptions, solve_ik
@@ -105,8 +106,12 @@ class PolicyNode(LoopNode):
         self.instruction = msg.data
 
     def on_episode(self, msg: String) -> None:
-        event = json.loads(msg.data).get("event")
-        self.active = event == "begin"
+        try:
+            event = EpisodeMessage.from_json(msg.data).event
+        except CodecError as e:
+            self.get_logger().error(f"dropped malformed message on {c.EPISODE.name}: {e}")
+            return
+        self.active = event is EpisodeEvent.BEGIN
         self._gripper_open = None
 
     def proprio(self) -> np.ndarray | None:

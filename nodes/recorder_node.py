@@ -9,7 +9,6 @@ which with reliable, deep queues is what makes recording lossless.
 
 from __future__ import annotations
 
-import json
 import os
 import socket
 import sys
@@ -27,19 +26,22 @@ from std_msgs.msg import String
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import list_bags, mark_interrupted
 from craft_ros.bags.writer import EpisodeBagWriter
+from craft_ros.codec import CodecError
 from craft_ros.episode import (
     BagStatus,
     EpisodeError,
     EpisodeEvent,
+    EpisodeMessage,
     EpisodeSummary,
-    parse_event,
+    RecorderState,
+    RecorderStatus,
     segments_from_transitions,
 )
 from craft_ros.errors import ConfigError
 from craft_ros.types import Stage
 from msgs_py import contract as c
 from msgs_py.messages import msg_class, to_time
-from nodes.common import declare_config, main_for, publisher, qos_profile
+from nodes.common import declare_config, main_for, publish_message, publisher, qos_profile
 
 
 class Compression(StrEnum):
@@ -87,8 +89,11 @@ class RecorderNode(Node):
         if not os.access(self.out_dir, os.W_OK):
             raise ConfigError(f"out_dir {self.out_dir} is not writable")
         for bag in list_bags(self.out_dir):
-            if mark_interrupted(bag, "recorder died while writing") is not None:
-                self.get_logger().warning(f"{bag.name}: marked incomplete (writer died)")
+            try:
+                if mark_interrupted(bag, "recorder died while writing") is not None:
+                    self.get_logger().warning(f"{bag.name}: marked incomplete (writer died)")
+            except OSError as e:  # a full disk: still RECORDING with no live writer = incomplete
+                self.get_logger().warning(f"{bag.name}: cannot mark incomplete: {e.strerror}")
         self.topics = self.config.recorded
         self.writer: EpisodeBagWriter | None = None
         self._latched: dict[str, bytes] = {}
@@ -112,8 +117,8 @@ class RecorderNode(Node):
 
     def publish_status(self, state: str, **extra: Any) -> None:
         """Latched recorder status."""
-        payload = {"state": state, **extra}
-        self.pub_status.publish(String(data=json.dumps(payload, sort_keys=True)))
+        fields: dict[str, Any] = {k: "" if v is None else v for k, v in extra.items()}
+        publish_message(self.pub_status, RecorderStatus(RecorderState(state), **fields))
 
     def publish_progress(self) -> None:
         """Tell the sim how far the recorder has got."""
@@ -152,12 +157,12 @@ class RecorderNode(Node):
     def on_episode(self, data: bytes, now: int) -> None:
         msg = deserialize_message(data, String)
         try:
-            payload = json.loads(msg.data)
-            kind, body = parse_event(payload if isinstance(payload, dict) else {})
-        except (json.JSONDecodeError, EpisodeError) as e:
-            self.get_logger().error(f"ignoring bad episode event: {e}")
+            event = EpisodeMessage.from_json(msg.data)
+        except CodecError as e:
+            self.get_logger().error(f"dropped malformed message on {c.EPISODE.name}: {e}")
             return
-        if kind is EpisodeEvent.BEGIN:
+        body = event.to_dict()
+        if event.event is EpisodeEvent.BEGIN:
             self.begin(body, now, data)
         else:
             if self.writer is not None:

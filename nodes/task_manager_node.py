@@ -24,8 +24,15 @@ from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from craft_ros.approach import ApproachRequest, ApproachResult
 from craft_ros.catalog import get_object
-from craft_ros.episode import EpisodeSummary, begin_event, end_event
+from craft_ros.episode import (
+    EpisodeSummary,
+    RecorderState,
+    RecorderStatus,
+    begin_event,
+    end_event,
+)
 from craft_ros.errors import ConfigError, CraftError
 from craft_ros.geometry import Pose
 from craft_ros.grasp_planning import Approach, GraspPlan, GraspPlanningError, plan_grasp
@@ -35,7 +42,6 @@ from craft_ros.motion import (
     GraspRequest,
     GraspStatus,
     MotionKind,
-    MotionMessageError,
     MotionRequest,
     MotionState,
     MotionStatus,
@@ -46,7 +52,16 @@ from msgs_py import contract as c
 from msgs_py.contract import GRIPPER_OPEN_WIDTH
 from msgs_py.messages import json_string, pose_of
 from nodes.arm import ArmInterface
-from nodes.common import LoopNode, declare_config, main_for, publisher, subscription
+from nodes.common import (
+    FatalNodeError,
+    LoopNode,
+    declare_config,
+    main_for,
+    message_subscription,
+    publish_message,
+    publisher,
+    subscription,
+)
 from nodes.scene_sources import GroundTruthScene
 
 LIFT_SUCCESS_M = 0.05
@@ -85,6 +100,10 @@ class EpisodeFailedError(CraftError):
     """A motion of the episode failed; the episode is discarded."""
 
 
+class RecorderError(FatalNodeError):
+    """The recorder cannot open or write a bag (a full disk, say): collecting more is futile."""
+
+
 @dataclass
 class Timings:
     """Wall-clock split of an episode."""
@@ -107,8 +126,8 @@ class TaskManagerNode(LoopNode):
         self.truth = GroundTruthScene(self) if kind is not EpisodeKind.SRP else None
         self.ee: Pose | None = None
         subscription(self, c.EE_POSE, self.on_ee_pose)
-        self.approaches: dict[str, dict[str, Any]] = {}
-        subscription(self, c.APPROACH_RESULT, self.on_approach)
+        self.approaches: dict[str, ApproachResult] = {}
+        message_subscription(self, c.APPROACH_RESULT, ApproachResult, self.on_approach)
         self.pub_approach = publisher(self, c.APPROACH_REQUEST)
         self.pub_stage = publisher(self, c.STAGE)
         self.pub_instruction = publisher(self, c.INSTRUCTION)
@@ -117,10 +136,10 @@ class TaskManagerNode(LoopNode):
         self.pub_grasp = publisher(self, c.GRASP_REQUEST)
         self.motion: dict[str, MotionStatus] = {}
         self.grasps: dict[str, GraspStatus] = {}
-        self.recorder: dict[str, Any] = {}
-        subscription(self, c.MOTION_STATUS, self.on_motion_status)
-        subscription(self, c.GRASP_STATUS, self.on_grasp_status)
-        subscription(self, c.RECORDER_STATUS, self.on_recorder_status)
+        self.recorder = RecorderStatus(RecorderState.IDLE)
+        message_subscription(self, c.MOTION_STATUS, MotionStatus, self.on_motion_status)
+        message_subscription(self, c.GRASP_STATUS, GraspStatus, self.on_grasp_status)
+        message_subscription(self, c.RECORDER_STATUS, RecorderStatus, self.on_recorder_status)
         self.set_params = self.create_client(SetParameters, "/sim/set_parameters")
         self.reset = self.create_client(Trigger, c.SIM_RESET.name)
         self.labels: dict[str, tuple[Grasp, ...]] = {}
@@ -130,31 +149,20 @@ class TaskManagerNode(LoopNode):
         self._request = 0
 
     # --- subscriptions ------------------------------------------------------------------
-    def on_motion_status(self, msg: String) -> None:
-        try:
-            status = MotionStatus.from_json(msg.data)
-        except MotionMessageError as e:
-            self.get_logger().error(str(e))
-            return
+    def on_motion_status(self, status: MotionStatus) -> None:
         self.motion[status.request_id] = status
 
-    def on_grasp_status(self, msg: String) -> None:
-        try:
-            status = GraspStatus.from_json(msg.data)
-        except MotionMessageError as e:
-            self.get_logger().error(str(e))
-            return
+    def on_grasp_status(self, status: GraspStatus) -> None:
         self.grasps[status.request_id] = status
 
     def on_ee_pose(self, msg: Any) -> None:
         self.ee = pose_of(msg)
 
-    def on_approach(self, msg: String) -> None:
-        d = json.loads(msg.data)
-        self.approaches[str(d.get("request_id"))] = d
+    def on_approach(self, result: ApproachResult) -> None:
+        self.approaches[result.request_id] = result
 
-    def on_recorder_status(self, msg: String) -> None:
-        self.recorder = json.loads(msg.data)
+    def on_recorder_status(self, status: RecorderStatus) -> None:
+        self.recorder = status
 
     # --- helpers ------------------------------------------------------------------------
     def set_stage(self, stage: Stage) -> None:
@@ -180,7 +188,7 @@ class TaskManagerNode(LoopNode):
              **extra: Any) -> MotionStatus:
         """Ask the planner for a motion and wait for the outcome."""
         rid = self.next_id()
-        self.pub_motion.publish(String(data=MotionRequest(rid, kind, target, **extra).to_json()))
+        publish_message(self.pub_motion, MotionRequest(rid, kind, target, **extra))
         self.spin_until(lambda: rid in self.motion and self.motion[rid].state
                         is not MotionState.ACCEPTED, 180.0, f"motion {rid}")
         status = self.motion[rid]
@@ -291,19 +299,18 @@ class TaskManagerNode(LoopNode):
         timings = Timings()
         t0 = time.perf_counter()
         rid = self.next_id()
-        self.pub_approach.publish(String(data=json.dumps(
-            {"request_id": rid, "after_ns": settled, "seed": seed})))
+        publish_message(self.pub_approach, ApproachRequest(rid, settled, seed))
         self.spin_until(lambda: rid in self.approaches, 60.0, f"approach {rid}")
         result = self.approaches[rid]
         timings.planning_s += time.perf_counter() - t0
-        if not result.get("ok"):
+        if not result.ok or result.pose is None:
             self.counts["discarded"] += 1
-            self.end(summary, None, None, discarded=str(result.get("reason")))
-            self.get_logger().warning(f"{summary.episode_id}: {result.get('reason')}; discarded")
+            self.end(summary, None, None, discarded=result.reason)
+            self.get_logger().warning(f"{summary.episode_id}: {result.reason}; discarded")
             return False
-        pose = Pose(tuple(result["pose"]["position"]), tuple(result["pose"]["orientation"]))
+        pose = result.pose
         try:
-            self.move(MotionKind.FREE, pose, timings, joint_goal=tuple(result["q"]))
+            self.move(MotionKind.FREE, pose, timings, joint_goal=result.q)
         except EpisodeFailedError as e:
             self.counts["discarded"] += 1
             self.end(summary, None, None, discarded=str(e), planning_s=timings.planning_s)
@@ -318,7 +325,7 @@ class TaskManagerNode(LoopNode):
         self.counts["succeeded"] += int(success)
         self.end(summary, success, None, reach_error_m=round(pos_err, 5),
                  reach_error_deg=round(math.degrees(ang_err), 3),
-                 target_estimate=result["target"], approach_distance=result["distance"],
+                 target_estimate=list(result.target), approach_distance=result.distance,
                  planning_s=round(timings.planning_s, 4),
                  wall_s={k: round(v, 3) for k, v in timings.phases.items()})
         self.get_logger().info(f"{summary.episode_id}: reached the approach pose within "
@@ -340,21 +347,23 @@ class TaskManagerNode(LoopNode):
         self.set_stage(Stage.SRP)
         self.pub_episode.publish(json_string(begin_event(summary)))
         eid = summary.episode_id
-        self.spin_until(lambda: self.recorder.get("episode_id") == eid
-                        and self.recorder.get("state") in ("recording", "error"),
+        self.spin_until(lambda: self.recorder.episode_id == eid
+                        and self.recorder.state is not RecorderState.IDLE,
                         self.config.recorder_timeout_s, f"the recorder to open {eid}")
-        if self.recorder["state"] == "error":
-            raise ConfigError(f"recorder refused {eid}: {self.recorder.get('reason')}")
+        if self.recorder.state is RecorderState.ERROR:
+            raise RecorderError(f"recorder refused {eid}: {self.recorder.reason}")
 
     def end(self, summary: EpisodeSummary, success: bool | None, score: float | None,
             **info: Any) -> None:
         """Close the episode and wait until the recorder has written it."""
         eid = summary.episode_id
         self.pub_episode.publish(json_string(end_event(eid, success, score, **info)))
-        self.spin_until(lambda: self.recorder.get("episode_id") == eid
-                        and self.recorder.get("state") in ("idle", "error"),
+        self.spin_until(lambda: self.recorder.episode_id == eid
+                        and self.recorder.state is not RecorderState.RECORDING,
                         self.config.recorder_timeout_s, f"the recorder to close {eid}")
         self.set_stage(Stage.IDLE)
+        if self.recorder.state is RecorderState.ERROR:
+            raise RecorderError(f"recorder could not write {eid}: {self.recorder.reason}")
 
     def run_episode(self, summary: EpisodeSummary, plan: GraspPlan, timings: Timings) -> bool:
         """Record one attempt; False if it was discarded (a motion failed)."""
@@ -405,7 +414,7 @@ class TaskManagerNode(LoopNode):
     def grasp(self, plan: GraspPlan) -> GraspStatus:
         """PIP: the grasp executor takes it from g_app."""
         rid = self.next_id()
-        self.pub_grasp.publish(String(data=GraspRequest(rid, plan.grasp, plan.target).to_json()))
+        publish_message(self.pub_grasp, GraspRequest(rid, plan.grasp, plan.target))
         self.spin_until(lambda: rid in self.grasps, 180.0, f"grasp {rid}")
         status = self.grasps[rid]
         if status.state is MotionState.FAILED:

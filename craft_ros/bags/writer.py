@@ -107,9 +107,12 @@ class EpisodeBagWriter:
         except (WriterError, OSError) as e:
             self.abort(f"close failed: {_reason(e)}")
             raise BagError(f"{self.path}: close failed: {_reason(e)}") from None
-        write_sidecar(self.path, final)
-        if out_dir is not None:
-            append_index(out_dir, self.path, final)
+        try:
+            write_sidecar(self.path, final)
+            if out_dir is not None:
+                append_index(out_dir, self.path, final)
+        except OSError as e:  # a full disk: the old RECORDING sidecar stays, marked on restart
+            raise BagError(f"{e.filename or self.path}: close failed: {_reason(e)}") from None
         self.summary = final
         return final
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from craft_ros.catalog import CATALOG, get_object
+from craft_ros.codec import CodecError
 from craft_ros.instructions import TEMPLATES, instruction_for
 from craft_ros.perception import (
     ColourGeometryDetector,
@@ -84,5 +85,5 @@ def test_absent_target_is_not_detected_with_a_reason():
 def test_detection_report_round_trip():
     r = DetectionReport(5, "red_cube", True, (0.1, 0.2, 0.03), 0.9, (1, 2, 3, 4))
     assert DetectionReport.from_json(r.to_json()) == r
-    with pytest.raises(KeyError):
+    with pytest.raises(CodecError, match="lacks required field 'stamp_ns'"):
         DetectionReport.from_json("{}")
