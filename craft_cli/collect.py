@@ -2,26 +2,38 @@
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import functools
 import json
+import shutil
 import signal
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from collections import Counter
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, Protocol, TextIO
 
-from craft_ros.bags.layout import INDEX, SIDECAR, list_bags, read_sidecar
+from craft_ros.atomic import stale_temporaries, write_json_atomic
+from craft_ros.bags.errors import BagError
+from craft_ros.bags.layout import INDEX, list_bags, mark_interrupted, read_sidecar
 from craft_ros.catalog import ObjectSet, objects_in, resolve_objects
 from craft_ros.episode import BagStatus
-from craft_ros.errors import ConfigError
+from craft_ros.errors import ConfigError, CraftError
 from craft_ros.grasp_planning import Approach
 from craft_ros.grasps import AnnotationParams, CacheStatus, GraspCache
 from craft_ros.types import EpisodeKind, Split
 from launch_py.description import LaunchDescription
 from launch_py.graphs import collect_full_graph, collect_srp_graph
 from launch_py.launcher import ExitReason, Launcher
+from nodes.common import EXIT_FATAL
+
+MAX_RESTARTS = 3  # graph restarts in a row (no episode finished between them) before stopping
+LOCK = ".craft-collect.lock"
+LOW_SPACE_BYTES = 256 * 2**20
 
 COLLECT_MODES = (EpisodeKind.FULL, EpisodeKind.SRP)
 
@@ -67,14 +79,14 @@ def ensure_labels(config: CollectConfig, echo: TextIO) -> None:
             print(f"annotated {obj.name}: {len(out.result.grasps)} labels", file=echo)
 
 
-def worker_graph(config: CollectConfig, w: int, done_ids: tuple[str, ...]) -> LaunchDescription:
-    """The graph of worker w: seeds seed + w, seed + w + W, ..."""
-    n = len(range(w, config.episodes, config.workers))
+def worker_graph(config: CollectConfig, w: int, episodes: int,
+                 bags: BagState) -> LaunchDescription:
+    """The graph of worker w: `episodes` new episodes from seeds seed + w, seed + w + W, ..."""
     task: dict[str, Any] = {
-        "episodes": n, "first_seed": config.seed + w, "seed_stride": config.workers,
+        "episodes": episodes, "first_seed": config.seed + w, "seed_stride": config.workers,
         "split": config.split.value, "kind": config.mode.value,
         "approach": config.approach.value, "grasp_cache": str(config.grasp_cache.resolve()),
-        "done_ids": list(done_ids),
+        "done_seeds": sorted(bags.done_seeds), "taken_ids": sorted(bags.taken),
     }
     make = collect_full_graph if config.mode is EpisodeKind.FULL else collect_srp_graph
     desc = make(str(config.out.resolve()), **task)
@@ -83,6 +95,45 @@ def worker_graph(config: CollectConfig, w: int, done_ids: tuple[str, ...]) -> La
         pool = {o.name for o in objects_in(ObjectSet.SEEN)} | set(config.objects)
         sim |= {"targets": list(config.objects), "objects": sorted(pool)}
     return desc.with_overrides("sim", **sim)
+
+
+@dataclass(frozen=True)
+class BagState:
+    """What an output directory holds: seeds with a complete bag, and every bag name."""
+
+    done_seeds: frozenset[int]
+    taken: frozenset[str]
+
+
+def scan_bags(config: CollectConfig) -> BagState:
+    """The complete episodes of this collection (its split and kind) and all names in use.
+
+    Bags whose writer died are marked INCOMPLETE on the way: never deleted, never counted.
+    """
+    out = config.out
+    done: set[int] = set()
+    for bag in list_bags(out):
+        with contextlib.suppress(OSError):  # a full disk: left RECORDING, still not done
+            mark_interrupted(bag, "collection interrupted")
+        try:
+            s = read_sidecar(bag)
+        except BagError:
+            continue
+        if s.status is BagStatus.COMPLETE and s.split is config.split and s.kind is config.mode:
+            done.add(s.seed)
+    taken = frozenset(p.name for p in out.iterdir() if p.is_dir()) if out.is_dir() else frozenset()
+    return BagState(frozenset(done), taken)
+
+
+def remove_stale_temporaries(out: Path) -> list[Path]:
+    """Delete temporaries of interrupted atomic writes in out and in its bags."""
+    removed = []
+    for d in [out, *(p for p in out.iterdir() if p.is_dir())]:
+        for tmp in [*stale_temporaries(d), *d.glob("*.json.tmp")]:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+                removed.append(tmp)
+    return removed
 
 
 def _episodes(out: Path) -> list[dict[str, Any]]:
@@ -117,20 +168,153 @@ def _progress(rows: list[dict[str, Any]], total: int, t0: float, echo: TextIO,
     echo.flush()
 
 
+class Supervisor(Protocol):
+    """Decides what happens when a worker graph ends."""
+
+    def on_exit(self, w: int, launcher: Launcher, reason: ExitReason) -> Launcher | None:
+        """A started replacement for worker w, or None when w is finished (raise to stop)."""
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def run_workers(launchers: list[Launcher], out: Path, total: int, echo: TextIO,
+                supervisor: Supervisor | None = None) -> dict[int, ExitReason]:
+    """Run worker graphs until each ends (or Ctrl-C / SIGTERM / SIGHUP), showing progress.
+
+    Whatever ends the run (a signal, an exception from the supervisor), every graph is shut
+    down before this returns or raises.
+    """
+    stop = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in STOP_SIGNALS}
+    t0 = time.monotonic()
+    exits: dict[int, ExitReason] = {}
+    last: list[str] = []
+    live = list(launchers)
+    try:
+        for launcher in live:
+            launcher.start()
+        while len(exits) < len(live) and not stop.is_set():
+            for w, launcher in enumerate(live):
+                if w not in exits:
+                    reason = launcher.poll()
+                    if reason is None:
+                        continue
+                    launcher.shutdown()
+                    replacement = supervisor.on_exit(w, launcher, reason) if supervisor else None
+                    if replacement is None:
+                        exits[w] = reason
+                    else:
+                        live[w] = replacement
+            _progress(_episodes(out), total, t0, echo, last)
+            stop.wait(0.5)
+    finally:
+        for w, launcher in enumerate(live):
+            if w not in exits:
+                launcher.shutdown()
+                exits[w] = ExitReason.INTERRUPTED
+        for s, h in previous.items():
+            signal.signal(s, h)
+        say(echo, "")
+    for w, launcher in enumerate(live):
+        if exits[w] in (ExitReason.NODE_FAILED, ExitReason.CONFIG):
+            say(echo, "\n".join(launcher.events[-3:]))
+    return exits
+
+
+def say(echo: TextIO, text: str) -> None:
+    """Print, unless the terminal is gone (SIGHUP)."""
+    with contextlib.suppress(OSError, ValueError):
+        print(text, file=echo, flush=True)
+
+
+class CollectError(CraftError):
+    """The collection had to stop (a full disk, a node that keeps dying)."""
+
+
+@dataclass
+class Restart:
+    """One graph restart after a node died."""
+
+    worker: int
+    node: str
+    code: int
+    last_line: str
+
+
+class Collection:
+    """Starts worker graphs and restarts one whose node died, until its episodes are done."""
+
+    def __init__(self, config: CollectConfig, bags: BagState, max_restarts: int) -> None:
+        self.config = config
+        self.max_restarts = max_restarts
+        self.initial = bags
+        remaining = config.episodes - len(bags.done_seeds)
+        self.n_workers = max(0, min(config.workers, remaining))
+        self.targets = [len(range(w, remaining, config.workers)) for w in range(self.n_workers)]
+        self.restarts: list[Restart] = []
+        self._in_a_row = [0] * self.n_workers
+        self._done_before = [0] * self.n_workers
+
+    def seeds_of(self, w: int) -> range:
+        """Seeds worker w draws from (it skips those already done)."""
+        return range(self.config.seed + w, 2**31, self.config.workers)
+
+    def recorded_by(self, w: int, bags: BagState) -> int:
+        """Complete episodes worker w has added since the collection started."""
+        new = bags.done_seeds - self.initial.done_seeds
+        return sum(1 for s in new if (s - self.config.seed) % self.config.workers == w)
+
+    def launcher(self, w: int, bags: BagState) -> Launcher:
+        """A graph for what worker w still has to record."""
+        left = self.targets[w] - self.recorded_by(w, bags)
+        return Launcher(worker_graph(self.config, w, max(left, 0), bags),
+                        log_dir=self.config.out / "logs" / f"worker{w}")
+
+    def on_exit(self, w: int, launcher: Launcher, reason: ExitReason) -> Launcher | None:
+        failure = launcher.failure
+        if reason is not ExitReason.NODE_FAILED or failure is None:
+            return None
+        if failure.code == EXIT_FATAL:
+            raise CollectError(failure.last_line.removeprefix("error: "))
+        bags = scan_bags(self.config)
+        done = self.recorded_by(w, bags)
+        if done > self._done_before[w]:
+            self._in_a_row[w], self._done_before[w] = 0, done
+        self._in_a_row[w] += 1
+        self.restarts.append(Restart(w, failure.node, failure.code, failure.last_line))
+        if self._in_a_row[w] > self.max_restarts:
+            raise CollectError(f"node {failure.node} of worker {w} died "
+                               f"{self._in_a_row[w]} times in a row without a finished "
+                               f"episode (last: exit {failure.code}, {failure.last_line!r})")
+        if done >= self.targets[w]:
+            return None
+        print(f"\nnode {failure.node} of worker {w} died (exit {failure.code}); its episode is "
+              f"kept as incomplete, restarting the graph "
+              f"({self._in_a_row[w]}/{self.max_restarts})", file=sys.stderr, flush=True)
+        return self.launcher(w, bags).start()
+
+
 def summarize(out: Path, config: CollectConfig, wall_s: float,
-              exits: dict[int, ExitReason]) -> dict[str, Any]:
+              exits: dict[int, ExitReason], restarts: list[Restart] | None = None,
+              stopped: str = "") -> dict[str, Any]:
     """summary.json: one row per episode bag, and totals."""
-    rows = []
+    rows: list[dict[str, Any]] = []
     for bag in list_bags(out):
-        s = read_sidecar(bag)
+        try:
+            s = read_sidecar(bag)
+        except BagError:
+            continue
         rows.append({"bag": bag.name, "object": s.target, "status": s.status.value,
                      "success": s.success, "score": s.score, "seed": s.seed,
                      "split": s.split.value, "instruction": s.instruction,
                      "sim_s": round((s.end_ns - s.start_ns) / 1e9, 3),
                      "timings": {k: s.info[k] for k in ("planning_s", "wall_s") if k in s.info},
-                     **({"discarded": s.info["discarded"]} if "discarded" in s.info else {})})
+                     **{k: str(s.info[k]) for k in ("discarded", "interrupted")
+                        if k in s.info}})
     done = [r for r in rows if r["status"] == BagStatus.COMPLETE.value]
     scores = [r["score"] for r in done if r["score"] is not None]
+    restarts = restarts or []
     totals = {
         "requested": config.episodes,
         "episodes": len(done),
@@ -143,65 +327,85 @@ def summarize(out: Path, config: CollectConfig, wall_s: float,
         "episodes_per_wall_minute": round(len(done) / (wall_s / 60), 3) if wall_s else None,
         "workers": config.workers,
         "worker_exits": {str(w): e.name for w, e in exits.items()},
+        "restarts": len(restarts),
+        "restarted_nodes": dict(Counter(r.node for r in restarts)),
+        "stopped": stopped,
     }
     args = {"mode": config.mode.value, "episodes": config.episodes, "seed": config.seed,
             "split": config.split.value, "objects": list(config.objects),
             "workers": config.workers, "approach": config.approach.value}
-    return {"arguments": args, "totals": totals, "episodes": rows}
+    return {"arguments": args, "totals": totals, "episodes": rows,
+            "restarts": [asdict(r) for r in restarts]}
 
 
-def run_workers(launchers: list[Launcher], out: Path, total: int,
-                echo: TextIO) -> dict[int, ExitReason]:
-    """Run worker graphs until each ends (or Ctrl-C), showing progress from out's index."""
-    stop = threading.Event()
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    t0 = time.monotonic()
-    exits: dict[int, ExitReason] = {}
-    last: list[str] = []
-    try:
-        for launcher in launchers:
-            launcher.start()
-        while len(exits) < len(launchers) and not stop.is_set():
-            for w, launcher in enumerate(launchers):
-                if w not in exits:
-                    reason = launcher.poll()
-                    if reason is not None:
-                        exits[w] = reason
-                        launcher.shutdown()
-            _progress(_episodes(out), total, t0, echo, last)
-            time.sleep(0.5)
-    finally:
-        for w, launcher in enumerate(launchers):
-            if w not in exits:
-                launcher.shutdown()
-                exits[w] = ExitReason.INTERRUPTED
-        for s, h in previous.items():
-            signal.signal(s, h)
-        echo.write("\n")
-    for w, launcher in enumerate(launchers):
-        if exits[w] in (ExitReason.NODE_FAILED, ExitReason.CONFIG):
-            print("\n".join(launcher.events[-3:]), file=echo)
-    return exits
+@contextlib.contextmanager
+def exclusive(out: Path) -> Iterator[None]:
+    """Hold the output directory's lock: one collection at a time writes into it."""
+    with open(out / LOCK, "a") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ConfigError(f"another craft collect is writing into {out}") from None
+        yield
 
 
-def collect(config: CollectConfig, echo: TextIO = sys.stderr) -> dict[str, Any]:
-    """Run the collection; Ctrl-C stops it and keeps every finished episode."""
+def collect(config: CollectConfig, echo: TextIO = sys.stderr,
+            max_restarts: int = MAX_RESTARTS) -> dict[str, Any]:
+    """Run (or resume) the collection until N complete episodes; summary.json.
+
+    Ctrl-C, SIGTERM and SIGHUP stop it and keep every finished episode; a node that dies is
+    restarted with its graph (up to max_restarts times in a row); a full disk stops it with
+    CollectError naming the path and what was kept. `resume` picks up from any of these.
+    """
     out = config.out
     existing = list_bags(out) if out.is_dir() else []
     if existing and not config.resume:
         raise ConfigError(f"{out} already holds {len(existing)} episode bags; "
                           "use --resume to add to them or choose another --out")
-    out.mkdir(parents=True, exist_ok=True)
-    done_ids = tuple(b.name for b in existing
-                     if (b / SIDECAR).exists() and read_sidecar(b).status is BagStatus.COMPLETE)
-    if config.mode is EpisodeKind.FULL:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with exclusive(out):
+            return _collect(config, echo, max_restarts)
+    except OSError as e:
+        raise CollectError(_disk_message(e, config)) from None
+
+
+def _collect(config: CollectConfig, echo: TextIO, max_restarts: int) -> dict[str, Any]:
+    out = config.out
+    if config.resume:
+        remove_stale_temporaries(out)
+    bags = scan_bags(config)
+    collection = Collection(config, bags, max_restarts)
+    if collection.n_workers and config.mode is EpisodeKind.FULL:
         ensure_labels(config, echo)
-    launchers = [Launcher(worker_graph(config, w, done_ids), log_dir=out / "logs" / f"worker{w}")
-                 for w in range(min(config.workers, config.episodes))]
-    print(f"collecting {config.episodes} {config.mode.value} episodes with "
-          f"{len(launchers)} worker(s) into {out}", file=echo)
+    launchers = [collection.launcher(w, bags) for w in range(collection.n_workers)]
+    say(echo, f"collecting {config.episodes} {config.mode.value} episodes "
+               f"({len(bags.done_seeds)} done already) with {len(launchers)} worker(s) into {out}")
     t0 = time.monotonic()
-    exits = run_workers(launchers, out, config.episodes, echo)
-    summary = summarize(out, config, time.monotonic() - t0, exits)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    stopped = ""
+    exits: dict[int, ExitReason] = {}
+    try:
+        exits = run_workers(launchers, out, config.episodes, echo, collection)
+    except CollectError as e:
+        stopped = str(e)
+    scan_bags(config)  # bags of nodes that died are marked before they are summarised
+    summary = summarize(out, config, time.monotonic() - t0, exits, collection.restarts, stopped)
+    write_json_atomic(out / "summary.json", summary)
+    if stopped:
+        raise CollectError(f"{stopped}; {_kept(config)}")
     return summary
+
+
+def _kept(config: CollectConfig) -> str:
+    """What is there: `N episodes complete in D; free space and rerun with --resume`."""
+    with contextlib.suppress(OSError):
+        n = len(scan_bags(config).done_seeds)
+        free = shutil.disk_usage(config.out).free
+        hint = "free space and rerun" if free < LOW_SPACE_BYTES else "rerun"
+        return f"{n} episodes complete in {config.out}; {hint} with --resume"
+    return f"episodes complete in {config.out} are kept; rerun with --resume"
+
+
+def _disk_message(e: OSError, config: CollectConfig) -> str:
+    where = e.filename or config.out
+    return f"{where}: {e.strerror or e}; {_kept(config)}"

@@ -7,7 +7,9 @@ Each subcommand lives in its own module of craft_cli.commands exposing
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import signal
 import sys
 
 from craft_ros.errors import CraftError
@@ -37,13 +39,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Console entry point."""
+    """Console entry point. A closed terminal (SIGHUP) or SIGTERM stops a command like Ctrl-C."""
+    for sig in (signal.SIGHUP, signal.SIGTERM):
+        signal.signal(sig, signal.default_int_handler)
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         code = args.func(args)
     except CraftError as e:
-        print(f"craft {args.command}: error: {e}", file=sys.stderr)
+        with contextlib.suppress(OSError):  # the terminal may be gone
+            print(f"craft {args.command}: error: {e}", file=sys.stderr, flush=True)
         code = 2
     except KeyboardInterrupt:
         code = 130

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import re
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field, replace
 from enum import StrEnum
 from typing import Any
@@ -135,6 +136,24 @@ class EpisodeSummary:
         """The summary at the end of the episode."""
         return replace(self, success=success, score=score, segments=segments, end_ns=end_ns,
                        status=status, info={**self.info, **info})
+
+
+def episode_id(prefix: str, split: Split, seed: int, attempt: int = 0, retry: int = 0) -> str:
+    """Bag name of an episode: ep_train_000082, a retry ep_train_000082_r1, and a new attempt
+    after an interruption ep_train_000082.a1 (ep_train_000082.a1_r1, ...)."""
+    return (f"{prefix}_{split.value}_{seed:06d}" + (f".a{attempt}" if attempt else "")
+            + (f"_r{retry}" if retry else ""))
+
+
+def next_attempt(prefix: str, split: Split, seed: int, taken: Iterable[str]) -> int:
+    """The first attempt at a seed none of whose ids (any retry) is taken."""
+    taken = set(taken)
+    attempt = 0
+    while True:
+        stem = episode_id(prefix, split, seed, attempt)
+        if stem not in taken and not any(t.startswith(stem + "_r") for t in taken):
+            return attempt
+        attempt += 1
 
 
 def begin_event(summary: EpisodeSummary) -> dict[str, Any]:

@@ -6,7 +6,11 @@ scenes with seeds first_seed, first_seed + seed_stride, ... It publishes the ins
 plan exists; the recorder must confirm before anything moves) and ends it with the outcome:
 success (target lifted >= 5 cm and held) and the paper's score (1 placed in the box, 0.5
 dropped during transfer, 0 otherwise). Episodes whose motions fail to plan are ended as
-discarded and retried with another grasp.
+discarded and retried with another grasp (ep_train_000082_r1, ...).
+
+Resume: seeds that already have a complete bag (done_seeds) are skipped; a seed whose earlier
+attempt was interrupted is collected again, with the same scene, as a new attempt whose id no
+existing bag has (taken_ids): ep_train_000082.a1, .a2, ...
 """
 
 from __future__ import annotations
@@ -32,6 +36,8 @@ from craft_ros.episode import (
     RecorderStatus,
     begin_event,
     end_event,
+    episode_id,
+    next_attempt,
 )
 from craft_ros.errors import ConfigError, CraftError
 from craft_ros.geometry import Pose
@@ -83,7 +89,8 @@ class TaskManagerConfig:
     settle_s: float = 0.3  # sim time for objects to come to rest after a reset
     recorder_timeout_s: float = 30.0
     max_scenes_factor: int = 4  # give up after episodes * this many scenes
-    done_ids: tuple[str, ...] = ()  # episodes already recorded (resume): counted, not redone
+    done_seeds: tuple[int, ...] = ()  # seeds with a complete bag already (resume): skipped
+    taken_ids: tuple[str, ...] = ()  # names of every bag in the output directory
     reach_tolerance_m: float = 0.01  # SRP success: TCP within this of the sampled pose
     reach_tolerance_deg: float = 5.0
 
@@ -147,6 +154,7 @@ class TaskManagerNode(LoopNode):
         self.stage = Stage.IDLE
         self.counts = {"episodes": 0, "succeeded": 0, "discarded": 0, "no_grasp": 0}
         self._request = 0
+        self._attempts: dict[int, int] = {}
 
     # --- subscriptions ------------------------------------------------------------------
     def on_motion_status(self, status: MotionStatus) -> None:
@@ -227,38 +235,44 @@ class TaskManagerNode(LoopNode):
         cfg = self.config
         self.arm.wait_ready(60.0)
         self.set_stage(Stage.IDLE)
-        recorded, k = 0, 0
-        while recorded < cfg.episodes and k < cfg.episodes * cfg.max_scenes_factor:
+        done, recorded, k = set(cfg.done_seeds), 0, 0
+        while recorded < cfg.episodes and k < (cfg.episodes + len(done)) * cfg.max_scenes_factor:
             if not self.context.ok():
                 return
             seed = cfg.first_seed + k * cfg.seed_stride
             k += 1
-            if self.episode_id(seed, 0) in cfg.done_ids:
-                recorded += 1
-                continue
-            recorded += int(self.run_scene(seed))
+            if seed not in done:
+                recorded += int(self.run_scene(seed))
         self.arm.resume()
         self.get_logger().info(
             f"done: {self.counts['episodes']} episodes, {self.counts['succeeded']} succeeded, "
             f"{self.counts['discarded']} discarded, {self.counts['no_grasp']} without a grasp")
 
-    def episode_id(self, seed: int, attempt: int) -> str:
-        """Id (and bag name) of an attempt at a scene."""
-        base = f"{self.config.episode_prefix}_{self.config.split.value}_{seed:06d}"
-        return base + (f"_r{attempt}" if attempt else "")
+    def episode_id(self, seed: int, retry: int = 0) -> str:
+        """Id (and bag name) of a retry at a scene, in this run's attempt at it."""
+        return episode_id(self.config.episode_prefix, self.config.split, seed,
+                          self.attempt_of(seed), retry)
+
+    def attempt_of(self, seed: int) -> int:
+        """This run's attempt at a seed: the first whose ids no existing bag has."""
+        if seed not in self._attempts:
+            cfg = self.config
+            self._attempts[seed] = next_attempt(cfg.episode_prefix, cfg.split, seed,
+                                                cfg.taken_ids)
+        return self._attempts[seed]
 
     def run_scene(self, seed: int) -> bool:
-        """One scene: plan, then up to 1 + max_retries attempts; True once one is recorded."""
+        """One scene: plan, then up to 1 + max_retries tries; True once one is recorded."""
         if self.truth is None:
             return self.run_srp_scene(seed)
         truth = self.truth
         cfg = self.config
         rng = np.random.default_rng([seed, cfg.split.stream, 7])
-        for attempt in range(cfg.max_retries + 1):
+        for retry in range(cfg.max_retries + 1):
             scene = self.call_reset(seed)
             self.wait_settled(int(scene["stamp_ns"]) + int(cfg.settle_s * 1e9))
             target = str(scene["target"])
-            episode_id = self.episode_id(seed, attempt)
+            eid = self.episode_id(seed, retry)
             timings = Timings()
             t0 = time.perf_counter()
             try:
@@ -272,13 +286,14 @@ class TaskManagerNode(LoopNode):
                 return False
             timings.planning_s += time.perf_counter() - t0
             instruction = instruction_for(target, rng)
-            summary = EpisodeSummary(episode_id, cfg.kind, seed, cfg.split, target, instruction,
+            summary = EpisodeSummary(eid, cfg.kind, seed, cfg.split, target, instruction,
                                      info={"approach": cfg.approach.value,
                                            "grasp_label": plan.label_index,
-                                           "attempt": attempt})
+                                           "attempt": self.attempt_of(seed),
+                                           "retry": retry})
             if self.run_episode(summary, plan, timings):
                 return True
-        self.get_logger().warning(f"seed {seed}: gave up after {cfg.max_retries + 1} attempts")
+        self.get_logger().warning(f"seed {seed}: gave up after {cfg.max_retries + 1} tries")
         return False
 
     def run_srp_scene(self, seed: int) -> bool:
@@ -292,7 +307,7 @@ class TaskManagerNode(LoopNode):
         scene = self.call_reset(seed)
         settled = int(scene["stamp_ns"]) + int(cfg.settle_s * 1e9)
         target = str(scene["target"])
-        summary = EpisodeSummary(self.episode_id(seed, 0), cfg.kind, seed, cfg.split, target,
+        summary = EpisodeSummary(self.episode_id(seed), cfg.kind, seed, cfg.split, target,
                                  instruction_for(target, rng), info={"approach": "sampled"})
         self.begin(summary)  # publishes the instruction the detector needs
         self.wait_settled(settled)

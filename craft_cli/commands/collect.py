@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from craft_cli.collect import COLLECT_MODES
@@ -25,13 +26,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--approach", choices=[a.value for a in Approach],
                    default=Approach.RELAXED_LINEAR.value)
     p.add_argument("--grasp-cache", type=Path, default=Path("bags/grasp_cache"), metavar="DIR")
-    p.add_argument("--resume", action="store_true", help="add to an existing DIR")
+    p.add_argument("--resume", action="store_true",
+                   help="continue in an existing DIR until N episodes are complete")
+    p.add_argument("--max-restarts", type=int, default=3, metavar="K",
+                   help="graph restarts in a row after a node dies before giving up "
+                        "(default 3)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Collect; exit 0 when every worker finished, 1 otherwise."""
-    from craft_cli.collect import CollectConfig, collect
+    from craft_cli.collect import CollectConfig, collect, say
+    from craft_ros.errors import ConfigError
+
+    if args.max_restarts < 0:
+        raise ConfigError(f"--max-restarts must be >= 0, got {args.max_restarts}")
 
     config = CollectConfig(
         mode=EpisodeKind(args.mode), episodes=args.episodes, out=args.out, seed=args.seed,
@@ -39,11 +48,15 @@ def run(args: argparse.Namespace) -> int:
         objects=tuple(o.strip() for o in args.objects.split(",") if o.strip()),
         workers=args.workers, approach=Approach(args.approach), grasp_cache=args.grasp_cache,
         resume=args.resume)
-    summary = collect(config)
+    summary = collect(config, max_restarts=args.max_restarts)
     t = summary["totals"]
     rate = "-" if t["success_rate"] is None else f"{100 * t['success_rate']:.0f}%"
-    print(f"{t['episodes']}/{t['requested']} episodes, {t['succeeded']} succeeded ({rate}), "
-          f"mean score {t['mean_score']}, {t['discarded']} discarded, {t['wall_s']} s "
-          f"-> {args.out / 'summary.json'}")
+    restarts = (f", {t['restarts']} graph restart(s) ("
+                + ", ".join(f"{n} x{k}" for n, k in t["restarted_nodes"].items()) + ")"
+                if t["restarts"] else "")
+    say(sys.stdout, f"{t['episodes']}/{t['requested']} episodes, {t['succeeded']} succeeded "
+                    f"({rate}), mean score {t['mean_score']}, {t['discarded']} discarded, "
+                    f"{t['incomplete']} incomplete{restarts}, {t['wall_s']} s "
+                    f"-> {args.out / 'summary.json'}")
     ok = all(v == "CLEAN" for v in t["worker_exits"].values())
     return 0 if ok and t["episodes"] >= t["requested"] else 1

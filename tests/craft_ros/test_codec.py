@@ -66,10 +66,12 @@ def test_round_trip(topic):
 
 def test_episode_events_as_the_task_side_sends_them():
     begin = EpisodeMessage.from_json(json.dumps(begin_event(SUMMARY)))
-    assert begin.event is EpisodeEvent.BEGIN and begin.seed == 82
+    assert begin.event is EpisodeEvent.BEGIN
+    assert begin.seed == 82
     end = EpisodeMessage.from_json(json.dumps(end_event("ep_train_000082.a1", True, 1.0,
                                                         lifted_m=0.1)))
-    assert end.event is EpisodeEvent.END and end.info == {"lifted_m": 0.1}
+    assert end.event is EpisodeEvent.END
+    assert end.info == {"lifted_m": 0.1}
 
 
 @pytest.mark.parametrize(("cls", "text", "problem"), [
