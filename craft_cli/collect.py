@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import functools
 import json
+import os
 import shutil
 import signal
 import sys
@@ -33,7 +35,7 @@ from nodes.common import EXIT_FATAL
 
 MAX_RESTARTS = 3  # graph restarts in a row (no episode finished between them) before stopping
 LOCK = ".craft-collect.lock"
-LOW_SPACE_BYTES = 256 * 2**20
+LOW_SPACE_BYTES = 64 * 2**20
 
 COLLECT_MODES = (EpisodeKind.FULL, EpisodeKind.SRP)
 
@@ -285,7 +287,7 @@ class Collection:
         self.restarts.append(Restart(w, failure.node, failure.code, failure.last_line))
         if self._in_a_row[w] > self.max_restarts:
             raise CollectError(f"node {failure.node} of worker {w} died "
-                               f"{self._in_a_row[w]} times in a row without a finished "
+                               f"{self._in_a_row[w]} time(s) in a row without a finished "
                                f"episode (last: exit {failure.code}, {failure.last_line!r})")
         if done >= self.targets[w]:
             return None
@@ -390,22 +392,28 @@ def _collect(config: CollectConfig, echo: TextIO, max_restarts: int) -> dict[str
         stopped = str(e)
     scan_bags(config)  # bags of nodes that died are marked before they are summarised
     summary = summarize(out, config, time.monotonic() - t0, exits, collection.restarts, stopped)
-    write_json_atomic(out / "summary.json", summary)
+    try:
+        write_json_atomic(out / "summary.json", summary)
+    except OSError as e:
+        if not stopped:
+            raise
+        stopped += f" (summary.json not written: {e.strerror})"
     if stopped:
-        raise CollectError(f"{stopped}; {_kept(config)}")
+        raise CollectError(f"{stopped}; {_kept(config, stopped)}")
     return summary
 
 
-def _kept(config: CollectConfig) -> str:
+def _kept(config: CollectConfig, reason: str) -> str:
     """What is there: `N episodes complete in D; free space and rerun with --resume`."""
     with contextlib.suppress(OSError):
         n = len(scan_bags(config).done_seeds)
-        free = shutil.disk_usage(config.out).free
-        hint = "free space and rerun" if free < LOW_SPACE_BYTES else "rerun"
+        full = (os.strerror(errno.ENOSPC) in reason or os.strerror(errno.EDQUOT) in reason
+                or shutil.disk_usage(config.out).free < LOW_SPACE_BYTES)
+        hint = "free space and rerun" if full else "rerun"
         return f"{n} episodes complete in {config.out}; {hint} with --resume"
     return f"episodes complete in {config.out} are kept; rerun with --resume"
 
 
 def _disk_message(e: OSError, config: CollectConfig) -> str:
-    where = e.filename or config.out
-    return f"{where}: {e.strerror or e}; {_kept(config)}"
+    reason = f"{e.filename or config.out}: {e.strerror or e}"
+    return f"{reason}; {_kept(config, reason)}"
