@@ -90,6 +90,14 @@ def recording_with_data(bag: Path) -> bool:
             and mcap.stat().st_size > 2_000_000)
 
 
+def recording(out: Path, but: str = "") -> str:
+    """Name of a bag being recorded (with data) in out, other than `but`; "" if none."""
+    if not out.is_dir():
+        return ""
+    return next((p.name for p in sorted(out.iterdir())
+                 if p.is_dir() and p.name != but and recording_with_data(p)), "")
+
+
 def node_pids(out: Path, module: str = "") -> list[int]:
     """Node processes of a collection into out (their --params-file lives under it)."""
     pids = []
@@ -148,21 +156,22 @@ def no_orphans_left(tmp_path: Path) -> Iterator[None]:
 def test_ctrl_c_then_resume_collects_the_interrupted_scene_again(tmp_path):
     out = tmp_path / "d"
     run = Run(out, "--episodes", "2", "--seed", "0")
-    wait_for(lambda: recording_with_data(out / "ep_train_000001"), 2 * EPISODE_TIMEOUT,
+    wait_for(lambda: recording(out, but="ep_train_000000"), 2 * EPISODE_TIMEOUT,
              "the second episode to record", run)
+    second = recording(out, but="ep_train_000000")
     run.proc.send_signal(signal.SIGINT)
     assert run.wait(60) != 0
     assert "Traceback" not in run.err()
     assert status(out / "ep_train_000000") is BagStatus.COMPLETE
-    assert status(out / "ep_train_000001") is BagStatus.INCOMPLETE  # kept, never counted
+    assert status(out / second) is BagStatus.INCOMPLETE  # kept, never counted
     assert summary(out)["totals"]["episodes"] == 1
     wait_for(lambda: not node_pids(out), 10, "the nodes to exit")
 
     again = collect(out, "--episodes", "2", "--seed", "0", "--resume")
     assert again.proc.returncode == 0, again.err()[-3000:]
     complete = assert_n_complete_verified(out, 2)
-    assert complete == ["ep_train_000000", "ep_train_000001.a1"]
-    lost, retried = read_sidecar(out / "ep_train_000001"), read_sidecar(out / complete[1])
+    assert complete == ["ep_train_000000", f"{second}.a1"]
+    lost, retried = read_sidecar(out / second), read_sidecar(out / complete[1])
     assert (lost.seed, lost.target, lost.instruction) == (
         retried.seed, retried.target, retried.instruction)  # same seed, same scene
     assert lost.status is BagStatus.INCOMPLETE
@@ -267,9 +276,11 @@ def test_full_disk_is_one_line_keeps_what_was_done_and_resume_completes(tmp_path
     out = disk / "d"
     n = 1 if limit else 2  # a per-file limit fails the first episode, a full disk the second
     run = Run(out, "--episodes", str(n), "--seed", "0", preexec=limit)
+    second = ""
     if limit is None:
-        wait_for(lambda: recording_with_data(out / "ep_train_000001"), 2 * EPISODE_TIMEOUT,
+        wait_for(lambda: recording(out, but="ep_train_000000"), 2 * EPISODE_TIMEOUT,
                  "the second episode to record", run)
+        second = recording(out, but="ep_train_000000")
         filler = fill(disk)
     code = run.wait(EPISODE_TIMEOUT)
     err = run.err()
@@ -292,5 +303,5 @@ def test_full_disk_is_one_line_keeps_what_was_done_and_resume_completes(tmp_path
     again = collect(out, "--episodes", str(n), "--seed", "0", "--resume")
     assert again.proc.returncode == 0, again.err()[-3000:]
     complete = assert_n_complete_verified(out, n)
-    assert complete[-1] == f"ep_train_00000{n - 1}.a1"
+    assert complete[-1] == f"{second or 'ep_train_000000'}.a1"
     assert_no_files_half_written(out)
