@@ -208,7 +208,8 @@ def run_workers(launchers: list[Launcher], out: Path, total: int, echo: TextIO,
                         exits[w] = reason
                     else:
                         live[w] = replacement
-            _progress(_episodes(out), total, t0, echo, last)
+            with contextlib.suppress(OSError, ValueError):  # the terminal may be gone
+                _progress(_episodes(out), total, t0, echo, last)
             stop.wait(0.5)
     finally:
         for w, launcher in enumerate(live):
