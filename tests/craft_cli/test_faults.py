@@ -153,6 +153,7 @@ def no_orphans_left(tmp_path: Path) -> Iterator[None]:
             os.kill(pid, signal.SIGKILL)
 
 
+@pytest.mark.timeout(1500)
 def test_ctrl_c_then_resume_collects_the_interrupted_scene_again(tmp_path):
     out = tmp_path / "d"
     run = Run(out, "--episodes", "2", "--seed", "0")
@@ -178,6 +179,7 @@ def test_ctrl_c_then_resume_collects_the_interrupted_scene_again(tmp_path):
     assert_no_files_half_written(out)
 
 
+@pytest.mark.timeout(1200)
 def test_sigkill_of_the_recorder_and_of_the_sim_restarts_the_graph(tmp_path):
     out = tmp_path / "d"
     run = Run(out, "--episodes", "1", "--seed", "0")
@@ -200,6 +202,7 @@ def test_sigkill_of_the_recorder_and_of_the_sim_restarts_the_graph(tmp_path):
     assert_n_complete_verified(out, 1)
 
 
+@pytest.mark.timeout(600)
 def test_a_node_that_keeps_dying_stops_the_collection_with_one_line(tmp_path):
     out = tmp_path / "d"
     run = Run(out, "--episodes", "1", "--seed", "0", "--max-restarts", "0")
@@ -216,6 +219,7 @@ def test_a_node_that_keeps_dying_stops_the_collection_with_one_line(tmp_path):
     wait_for(lambda: not node_pids(out), 10, "the nodes to exit")
 
 
+@pytest.mark.timeout(1200)
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGHUP])
 def test_no_node_outlives_craft_collect(tmp_path, sig):
     out = tmp_path / "d"
@@ -271,6 +275,7 @@ def fill(directory: Path) -> Path:
     return filler
 
 
+@pytest.mark.timeout(1500)
 def test_full_disk_is_one_line_keeps_what_was_done_and_resume_completes(tmp_path, small_disk):
     disk, limit = small_disk
     out = disk / "d"

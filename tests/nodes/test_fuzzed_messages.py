@@ -61,6 +61,7 @@ def answered(results: list[String]) -> set[str]:
     return ids
 
 
+@pytest.mark.timeout(900)
 def test_every_node_drops_malformed_messages_and_keeps_working(tmp_path, launch,
                                                                probe_factory):
     out = tmp_path / "bags"
