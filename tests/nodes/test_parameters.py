@@ -1,0 +1,92 @@
+"""Config dataclasses as ROS parameters: descriptors, read-only refusals, live changes."""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from collections.abc import Iterator
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from craft_ros.errors import ConfigError
+from nodes.common import declare_config, param
+
+
+class Colour(enum.StrEnum):
+    RED = "red"
+    BLUE = "blue"
+
+
+@dataclasses.dataclass(frozen=True)
+class DemoConfig:
+    seed: int = param(0, "scene seed", lo=0)
+    gain: float = param(0.5, "controller gain", lo=0.0, hi=1.0, live=True)
+    colour: Colour = Colour.RED  # a plain field: default description, read-only
+    names: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.gain == 0.25:
+            raise ConfigError("gain 0.25 is unlucky")
+
+
+@pytest.fixture
+def make_node() -> Iterator[object]:
+    made: list[tuple[Node, Context]] = []
+
+    def make(**overrides: object) -> Node:
+        context = Context()
+        rclpy.init(context=context, domain_id=0)
+        node = rclpy.create_node(
+            f"demo{len(made)}", context=context, start_parameter_services=False,
+            parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+        made.append((node, context))
+        return node
+
+    yield make
+    for node, context in made:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def test_descriptors_come_from_the_fields(make_node):
+    node = make_node()
+    node.config = declare_config(node, DemoConfig)
+    seed, gain, colour, names = node.describe_parameters(["seed", "gain", "colour", "names"])
+    assert (seed.description, seed.read_only) == ("scene seed", True)
+    assert seed.integer_range[0].from_value == 0
+    assert (gain.read_only, gain.floating_point_range[0].to_value) == (False, 1.0)
+    assert (colour.description, colour.read_only) == ("colour (Colour)", True)
+    assert colour.additional_constraints == "one of: red, blue"
+    assert names.read_only
+
+
+def test_read_only_changes_are_refused_and_live_ones_applied(make_node):
+    node = make_node()
+    node.config = declare_config(node, DemoConfig)
+    (result,) = node.set_parameters([Parameter("seed", value=4)])
+    assert not result.successful
+    assert "read-only" in result.reason
+    assert "seed" in result.reason
+    assert node.config.seed == 0
+    (result,) = node.set_parameters([Parameter("gain", value=0.75)])
+    assert result.successful, result.reason
+    assert node.config.gain == 0.75
+    (result,) = node.set_parameters([Parameter("gain", value=0.25)])  # __post_init__ refuses
+    assert (result.successful, result.reason) == (False, "gain 0.25 is unlucky")
+    (result,) = node.set_parameters([Parameter("gain", value=2.0)])  # out of the range
+    assert not result.successful
+    assert node.config.gain == 0.75
+
+
+def test_start_up_values_outside_the_range_are_config_errors(make_node):
+    with pytest.raises(ConfigError, match=r"parameter seed: .*-3") as info:
+        declare_config(make_node(seed=-3), DemoConfig)
+    assert "\n" not in str(info.value)
+    with pytest.raises(ConfigError, match="parameter colour='green' is not one of: red, blue"):
+        declare_config(make_node(colour="green"), DemoConfig)
+    with pytest.raises(ConfigError, match="parameter gain has the wrong type, expected float"):
+        declare_config(make_node(gain="high"), DemoConfig)
