@@ -31,6 +31,7 @@ from nodes.common import (
     declare_config,
     main_for,
     message_subscription,
+    param,
     publish_message,
     publisher,
 )
@@ -41,11 +42,14 @@ from nodes.depth_scene import DepthScene
 class SamplerConfig:
     """Parameters of the approach-pose sampler node."""
 
-    seed: int = 0
-    max_distance: float = 0.10  # m from the target centre
-    min_distance: float = 0.05
-    margin: float = 0.01
-    detection_timeout_s: float = 10.0
+    seed: int = param(0, "sampling seed of requests that bring none", lo=0, live=True)
+    max_distance: float = param(0.10, "farthest approach pose from the target centre (m)",
+                                lo=0.0, hi=0.10, live=True)
+    min_distance: float = param(0.05, "nearest approach pose from the target centre (m)",
+                                lo=0.0, hi=0.10, live=True)
+    margin: float = param(0.01, "collision margin of the approach pose (m)", lo=0.0, live=True)
+    detection_timeout_s: float = param(10.0, "wall seconds to wait for a detection", lo=0.0,
+                                       live=True)
 
     def __post_init__(self) -> None:
         if not 0 < self.min_distance < self.max_distance <= 0.10 + 1e-9:

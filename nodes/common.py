@@ -180,8 +180,13 @@ def declare_config(node: Node, cls: type[C], attr: str = "config") -> C:
             initial = default
         try:
             value = node.declare_parameter(f.name, initial, descriptor).value
-        except InvalidParameterValueException as e:
-            raise ConfigError(f"parameter {f.name}: {_reason(e)}") from None
+        except InvalidParameterValueException:
+            # Out of the descriptor's range; declared without it, the value can be named.
+            bad = node.declare_parameter(f.name, initial, ParameterDescriptor()).value
+            lo, hi = f.metadata.get("lo"), f.metadata.get("hi")
+            raise ConfigError(f"parameter {f.name}={bad!r} is out of range "
+                              f"[{'-inf' if lo is None else lo}, "
+                              f"{'inf' if hi is None else hi}]") from None
         except InvalidParameterTypeException:
             raise ConfigError(f"parameter {f.name} has the wrong type, expected "
                               f"{getattr(hint, '__name__', hint)}") from None
@@ -212,12 +217,6 @@ def declare_config(node: Node, cls: type[C], attr: str = "config") -> C:
     node.add_on_set_parameters_callback(check)
     node.add_post_set_parameters_callback(apply)
     return config
-
-
-def _reason(e: InvalidParameterValueException) -> str:
-    """rclpy's one-line reason out of its exception text."""
-    text = str(e)
-    return text.split(": ", 1)[-1] if ": " in text else text
 
 
 class LoopNode(Node):

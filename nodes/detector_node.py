@@ -25,15 +25,16 @@ from craft_ros.perception import (
 from msgs_py import contract as c
 from msgs_py.messages import header
 from nodes.camera import CameraView
-from nodes.common import LoopNode, declare_config, main_for, publisher, subscription
+from nodes.common import LoopNode, declare_config, main_for, param, publisher, subscription
 
 
 @dataclass(frozen=True)
 class DetectorConfig:
     """Parameters of the detector node."""
 
-    backend: str = "colour_geometry"
-    min_confidence: float = 0.35
+    backend: str = param("colour_geometry", "detector backend (see craft_ros.perception)")
+    min_confidence: float = param(0.35, "reports below this confidence say not found",
+                                  lo=0.0, hi=1.0)
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:

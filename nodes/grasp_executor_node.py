@@ -28,6 +28,7 @@ from nodes.common import (
     declare_config,
     main_for,
     message_subscription,
+    param,
     publish_message,
     publisher,
 )
@@ -38,11 +39,13 @@ from nodes.scene_sources import GroundTruthScene
 class GraspExecutorConfig:
     """Parameters of the grasp executor node."""
 
-    seed: int = 0
-    speed: float = 0.25  # fraction of the Panda's limits near the object
-    min_held_width: float = 0.004  # m: fingers stopped wider than this = something is held
-    close_settle_s: float = 0.6
-    pause_sim: bool = True
+    seed: int = param(0, "seed of the executor's random choices", lo=0)
+    speed: float = param(0.25, "fraction of the Panda's limits near the object", lo=0.0, hi=1.0)
+    min_held_width: float = param(
+        0.004, "fingers stopped wider than this (m) = something is held", lo=0.0, live=True)
+    close_settle_s: float = param(0.6, "sim seconds the closing gripper settles", lo=0.0,
+                                  live=True)
+    pause_sim: bool = param(True, "pause the sim while planning", live=True)
 
     def __post_init__(self) -> None:
         if not 0 < self.speed <= 1:

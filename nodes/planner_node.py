@@ -43,6 +43,7 @@ from nodes.common import (
     declare_config,
     main_for,
     message_subscription,
+    param,
     publish_message,
     publisher,
 )
@@ -61,13 +62,16 @@ class SceneSourceKind(StrEnum):
 class PlannerConfig:
     """Parameters of the planner node."""
 
-    seed: int = 0
-    scene_source: SceneSourceKind = SceneSourceKind.GROUND_TRUTH
-    speed: float = 0.5  # fraction of the Panda's velocity and acceleration limits
-    timeout_s: float = 2.0  # RRTConnect time limit
-    margin: float = 0.01  # collision margin of free motions (m)
-    linear_margin: float = 0.003  # collision margin of linear motions (m)
-    pause_sim: bool = True
+    seed: int = param(0, "seed of the planner's random choices", lo=0)
+    scene_source: SceneSourceKind = param(
+        SceneSourceKind.GROUND_TRUTH, "where the planning scene comes from")
+    speed: float = param(0.5, "fraction of the Panda's velocity and acceleration limits",
+                         lo=0.0, hi=1.0)
+    timeout_s: float = param(2.0, "RRTConnect time limit per request (s)", lo=0.0, live=True)
+    margin: float = param(0.01, "collision margin of free motions (m)", lo=0.0, live=True)
+    linear_margin: float = param(0.003, "collision margin of linear motions (m)", lo=0.0,
+                                 live=True)
+    pause_sim: bool = param(True, "pause the sim while planning", live=True)
 
     def __post_init__(self) -> None:
         if not 0 < self.speed <= 1:

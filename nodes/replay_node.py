@@ -22,7 +22,7 @@ from craft_ros.bags.reader import bag_info, iter_raw
 from craft_ros.errors import ConfigError
 from msgs_py import contract as c
 from msgs_py.messages import from_time, msg_class
-from nodes.common import declare_config, main_for, qos_profile, subscription
+from nodes.common import declare_config, main_for, param, qos_profile, subscription
 
 BARRIER_S = 0.25
 
@@ -31,11 +31,13 @@ BARRIER_S = 0.25
 class ReplayConfig:
     """Parameters of the replay node."""
 
-    bag: str = ""
-    rate: float = 1.0  # 0 = as fast as possible
-    loop: bool = False
-    recorder_lead_s: float = 0.25  # 0 = do not wait for a recorder
-    start_delay_s: float = 3.0  # at most this long for every topic to find a subscriber
+    bag: str = param("", "bag directory to replay (required)")
+    rate: float = param(1.0, "playback speed; 0 = as fast as possible", lo=0.0)
+    loop: bool = param(False, "start over at the end")
+    recorder_lead_s: float = param(
+        0.25, "never run more bag seconds ahead of a live recorder; 0 = don't wait", lo=0.0)
+    start_delay_s: float = param(
+        3.0, "at most this long (s) for every topic to find a subscriber", lo=0.0)
 
     def __post_init__(self) -> None:
         if not self.bag:

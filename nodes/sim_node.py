@@ -15,10 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 from std_srvs.srv import SetBool, Trigger
@@ -32,7 +30,7 @@ from craft_ros.trajectory import JointTrajectory, TrajectoryError
 from craft_ros.types import Split
 from msgs_py import contract as c
 from msgs_py import messages as m
-from nodes.common import declare_config, main_for, publisher, qos_profile, subscription
+from nodes.common import declare_config, main_for, param, publisher, qos_profile, subscription
 from nodes.poses import pose_stamped
 from sim_bridge.world import CameraConfig, SimWorld
 
@@ -41,23 +39,30 @@ from sim_bridge.world import CameraConfig, SimWorld
 class SimNodeConfig:
     """Parameters of the sim node."""
 
-    seed: int = 0
-    split: Split = Split.TRAIN
-    objects: tuple[str, ...] = ()  # scene pool; empty = every seen object
-    targets: tuple[str, ...] = ()  # target candidates; empty = the pool
-    physics_hz: int = 240
-    joint_state_hz: int = 120
-    camera_hz: int = 30
-    cameras_enabled: bool = True
-    image_width: int = 128
-    image_height: int = 128
-    fov_deg: float = 60.0
-    shadows: bool = False
-    real_time_factor: float = 0.0  # 0 = as fast as possible
-    recorder_lead_s: float = 0.25  # never run further ahead of a live recorder; 0 = don't wait
-    policy_lead_s: float = 0.05  # nor ahead of a live policy (closed-loop lockstep); 0 = don't
-    motion_lead_s: float = 0.02  # nor ahead of a motion node watching its trajectory
-    recorder_timeout_s: float = 2.0  # wall seconds of pacer silence before running free
+    seed: int = param(0, "scene seed of the next /sim/reset", lo=0, live=True)
+    split: Split = param(Split.TRAIN, "object split of the next /sim/reset", live=True)
+    objects: tuple[str, ...] = param(
+        (), "scene pool of catalog object names; empty = every seen object")
+    targets: tuple[str, ...] = param((), "target candidates; empty = the pool")
+    physics_hz: int = param(240, "physics steps per sim second", lo=1, hi=10_000)
+    joint_state_hz: int = param(120, "/joint_states rate (Hz); must divide physics_hz",
+                                lo=1, hi=10_000)
+    camera_hz: int = param(30, "camera frame rate (Hz); must divide physics_hz", lo=1, hi=1000)
+    cameras_enabled: bool = param(True, "render and publish both cameras")
+    image_width: int = param(128, "camera image width (px)", lo=1, hi=4096)
+    image_height: int = param(128, "camera image height (px)", lo=1, hi=4096)
+    fov_deg: float = param(60.0, "vertical field of view of both cameras (deg)", lo=1.0, hi=179.0)
+    shadows: bool = param(False, "render shadows")
+    real_time_factor: float = param(0.0, "sim seconds per wall second; 0 = as fast as possible",
+                                    lo=0.0)
+    recorder_lead_s: float = param(
+        0.25, "never run more sim seconds ahead of a live recorder; 0 = don't wait", lo=0.0)
+    policy_lead_s: float = param(
+        0.05, "nor ahead of a live policy (closed-loop lockstep); 0 = don't wait", lo=0.0)
+    motion_lead_s: float = param(
+        0.02, "nor ahead of a motion node watching its trajectory; 0 = don't wait", lo=0.0)
+    recorder_timeout_s: float = param(
+        2.0, "wall seconds of pacer silence before running free", lo=0.0)
 
     def __post_init__(self) -> None:
         if self.seed < 0:
@@ -122,7 +127,6 @@ class SimNode(Node):
         self._k = cfg.camera.intrinsics()
         self._trajectory: JointTrajectory | None = None
         self._trajectory_start_ns = 0
-        self._pending_scene: tuple[int, Split] = (cfg.seed, cfg.split)
 
         self.pub_clock = publisher(self, c.CLOCK)
         self.pub_joints = publisher(self, c.JOINT_STATES)
@@ -148,7 +152,6 @@ class SimNode(Node):
         self.create_service(Trigger, c.SIM_RESET.name, self.on_reset)
         self.create_service(SetBool, c.SIM_PAUSE.name, self.on_pause)
         self.paused = False
-        self.add_on_set_parameters_callback(self.on_parameters)
         self.reset_world(cfg.seed, cfg.split)
         cams = (f"{cfg.image_width}x{cfg.image_height} @ {cfg.camera_hz} Hz"
                 if cfg.cameras_enabled else "off")
@@ -157,26 +160,9 @@ class SimNode(Node):
             f"real_time_factor={cfg.real_time_factor or 'max'}")
 
     # --- callbacks ----------------------------------------------------------------------
-    def on_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Accept new seed/split for the next reset; refuse everything else at run time."""
-        seed, split = self._pending_scene
-        for p in params:
-            if p.name == "seed" and isinstance(p.value, int) and p.value >= 0:
-                seed = p.value
-            elif p.name == "split" and p.value in {s.value for s in Split}:
-                split = Split(p.value)
-            elif p.name == "use_sim_time":
-                continue
-            else:
-                return SetParametersResult(successful=False,
-                                           reason=f"cannot set {p.name}={p.value!r} at run time")
-        self._pending_scene = (seed, split)
-        return SetParametersResult(successful=True)
-
     def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        seed, split = self._pending_scene
-        try:
-            scene = self.reset_world(seed, split)
+        try:  # seed and split are live parameters: the latest ones set
+            scene = self.reset_world(self.config.seed, self.config.split)
         except CraftError as e:
             response.success, response.message = False, str(e)
             return response

@@ -88,7 +88,7 @@ def test_craft_launch_stops_cleanly_on_sigint(tmp_path):
 @pytest.mark.parametrize(("params", "message"), [
     ("sim: [unclosed\n", "invalid YAML"),
     ("sim:\n  ros__parameters:\n    objects: [unicorn]\n", "unknown object 'unicorn'"),
-    ("sim:\n  ros__parameters:\n    camera_hz: -30\n", "camera_hz must be > 0"),
+    ("sim:\n  ros__parameters:\n    camera_hz: -30\n", "camera_hz=-30 is out of range [1, 1000]"),
     ("sim:\n  ros__parameters:\n    split: sideways\n", "split='sideways' is not one of"),
 ])
 def test_bad_parameters_give_one_line_error_and_exit_2(tmp_path: Path, params, message):

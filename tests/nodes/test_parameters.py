@@ -83,10 +83,39 @@ def test_read_only_changes_are_refused_and_live_ones_applied(make_node):
 
 
 def test_start_up_values_outside_the_range_are_config_errors(make_node):
-    with pytest.raises(ConfigError, match=r"parameter seed: .*-3") as info:
+    with pytest.raises(ConfigError, match=r"parameter seed=-3 is out of range \[0, inf\]") as info:
         declare_config(make_node(seed=-3), DemoConfig)
     assert "\n" not in str(info.value)
     with pytest.raises(ConfigError, match="parameter colour='green' is not one of: red, blue"):
         declare_config(make_node(colour="green"), DemoConfig)
     with pytest.raises(ConfigError, match="parameter gain has the wrong type, expected float"):
         declare_config(make_node(gain="high"), DemoConfig)
+
+
+NODE_CONFIGS = [
+    ("nodes.sim_node", "SimNodeConfig"), ("nodes.planner_node", "PlannerConfig"),
+    ("nodes.grasp_executor_node", "GraspExecutorConfig"),
+    ("nodes.detector_node", "DetectorConfig"), ("nodes.approach_sampler_node", "SamplerConfig"),
+    ("nodes.replay_node", "ReplayConfig"),
+]
+
+
+@pytest.mark.parametrize(("module", "name"), NODE_CONFIGS)
+def test_every_node_parameter_is_described_and_its_default_in_range(make_node, module, name):
+    import importlib
+
+    cls = getattr(importlib.import_module(module), name)
+    overrides = {"bag": "/some/bag"} if name == "ReplayConfig" else {}
+    node = make_node(**overrides)
+    node.config = declare_config(node, cls)
+    for f in dataclasses.fields(cls):
+        (d,) = node.describe_parameters([f.name])
+        assert f.metadata.get("description") == d.description != "", f.name
+        assert d.read_only is not f.metadata["live"], f.name
+
+
+def test_a_camera_rate_out_of_range_is_a_config_error(make_node):
+    from nodes.sim_node import SimNodeConfig
+
+    with pytest.raises(ConfigError, match=r"^parameter camera_hz=-30 is out of range \[1, 1000\]$"):
+        declare_config(make_node(camera_hz=-30), SimNodeConfig)

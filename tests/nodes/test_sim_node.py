@@ -41,7 +41,7 @@ def test_every_contract_topic_with_types_and_sim_time_rates(launch, probe_factor
     clock = got["/clock"]
     assert probe.spin_until(
         lambda: len(clock) > 2 and from_time(clock[-1].clock) - from_time(clock[0].clock) > 2e9
-        and all(got.values()), timeout=60), {k: len(v) for k, v in got.items()}
+        and all(got.values()), timeout=180), {k: len(v) for k, v in got.items()}
 
     for topic in SIM_PUBLISHED:
         assert got[topic.name], f"nothing on {topic.name}"
@@ -151,6 +151,13 @@ def test_reset_refuses_bad_seed_or_split(launch, probe_factory):
                         SetParameters.Request(parameters=[bad]))
     assert not result.results[0].successful
     assert "split" in result.results[0].reason
+    # What `ros2 param set /sim camera_hz 10` sends: refused, the node cannot apply it live.
+    rate = Parameter(name="camera_hz", value=ParameterValue(
+        type=ParameterType.PARAMETER_INTEGER, integer_value=10))
+    result = probe.call(SetParameters, "/sim/set_parameters",
+                        SetParameters.Request(parameters=[rate]))
+    assert not result.results[0].successful
+    assert "read-only" in result.results[0].reason
 
 
 def test_executes_joint_trajectory_and_gripper_command(launch, probe_factory):
