@@ -40,38 +40,25 @@ Everything here is numpy only; the surface point cloud comes from elsewhere
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import math
-import os
-import tempfile
 import time
-import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from enum import StrEnum
-from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from craft_ros.catalog import CatalogObject
 from craft_ros.errors import ConfigError, CraftError
 from craft_ros.geometry import Pose, Vec3
 
 FloatArray = NDArray[np.float64]
 
-CACHE_VERSION = 1
 _MIN_WIDTH = 1e-3  # m; two contacts closer than this are the same contact
 
 
 class GraspError(CraftError):
     """Grasp annotation failed or its inputs are unusable."""
-
-
-class CorruptCacheError(GraspError):
-    """A grasp cache file exists but cannot be read back."""
 
 
 def _check_number(name: str, value: Any, lo: float, hi: float, *, lo_open: bool = False,
@@ -517,141 +504,6 @@ def _make_grasp(rot: FloatArray, t: FloatArray, width: float, bite: float, mu: f
                  float(1.0 - mu / friction), (_vec(ci), _vec(cj)))
 
 
-# --- cache -------------------------------------------------------------------------------------
-def label_key(obj: CatalogObject, params: AnnotationParams) -> str:
-    """Hex SHA-256 of everything that determines the labels: the model and the parameters."""
-    blob = json.dumps({"version": CACHE_VERSION, "model": obj.model_key,
-                       "params": params.to_dict()}, sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()
-
-
-def label_seed(obj: CatalogObject, params: AnnotationParams) -> int:
-    """A deterministic RNG seed for annotating obj with params (same key, same labels)."""
-    return int(label_key(obj, params)[:16], 16)
-
-
-class CacheStatus(StrEnum):
-    """How a cache lookup went."""
-
-    HIT = "cache hit"
-    MISS = "annotated"
-    FORCED = "re-annotated (forced)"
-    CORRUPT = "re-annotated (cache file unreadable)"
-
-
-class CacheOutcome(NamedTuple):
-    """Result of GraspCache.get_or_annotate."""
-
-    result: AnnotationResult
-    status: CacheStatus
-    problem: str  # why the cache file was unreadable, "" otherwise
-    path: Path
-
-
-_ARRAYS = ("position", "orientation", "width", "bite_depth", "min_friction", "quality",
-           "contacts")
-
-
-class GraspCache:
-    """Grasp labels on disk, one .npz per (model, parameters) key; writes are atomic."""
-
-    def __init__(self, directory: str | os.PathLike[str]) -> None:
-        self.directory = Path(directory)
-
-    def path(self, obj: CatalogObject, params: AnnotationParams) -> Path:
-        """The file holding obj's labels for params."""
-        return self.directory / f"{label_key(obj, params)[:32]}.npz"
-
-    def load(self, obj: CatalogObject, params: AnnotationParams) -> AnnotationResult | None:
-        """Cached labels, None if there are none; CorruptCacheError if the file is unreadable."""
-        path = self.path(obj, params)
-        if not path.exists():
-            return None
-        try:
-            with np.load(path, allow_pickle=False) as f:
-                meta = json.loads(str(f["meta"]))
-                arrays = {k: np.asarray(f[k], dtype=np.float64) for k in _ARRAYS}
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile,
-                json.JSONDecodeError) as e:
-            raise CorruptCacheError(f"{path}: {type(e).__name__}: {e}") from None
-        if not isinstance(meta, dict) or meta.get("key") != label_key(obj, params):
-            raise CorruptCacheError(f"{path}: stored key does not match {obj.model_key}")
-        n = arrays["width"].shape[0]
-        shapes = {"position": (n, 3), "orientation": (n, 4), "width": (n,), "bite_depth": (n,),
-                  "min_friction": (n,), "quality": (n,), "contacts": (n, 2, 3)}
-        bad = [k for k, s in shapes.items() if arrays[k].shape != s]
-        if bad or not all(np.isfinite(v).all() for v in arrays.values()):
-            raise CorruptCacheError(f"{path}: malformed arrays {bad or 'with NaN/inf'}")
-        try:
-            grasps = tuple(
-                Grasp(Pose(_vec(arrays["position"][k]),
-                           tuple(float(v) for v in arrays["orientation"][k])),  # type: ignore[arg-type]
-                      float(arrays["width"][k]), float(arrays["bite_depth"][k]),
-                      float(arrays["min_friction"][k]), float(arrays["quality"][k]),
-                      (_vec(arrays["contacts"][k, 0]), _vec(arrays["contacts"][k, 1])))
-                for k in range(n))
-            return AnnotationResult(grasps, int(meta["candidates"]), int(meta["points"]),
-                                    float(meta["seconds"]))
-        except (KeyError, TypeError, ValueError) as e:
-            raise CorruptCacheError(f"{path}: bad metadata: {e}") from None
-
-    def store(self, obj: CatalogObject, params: AnnotationParams,
-              result: AnnotationResult) -> Path:
-        """Write result atomically (temporary file + os.replace); returns the path."""
-        path = self.path(obj, params)
-        gs = result.grasps
-        meta = {"key": label_key(obj, params), "model": obj.model_key, "object": obj.name,
-                "params": params.to_dict(), "candidates": result.candidates,
-                "points": result.points, "seconds": result.seconds, "version": CACHE_VERSION}
-        arrays = {
-            "position": np.array([g.pose.position for g in gs], np.float64).reshape(-1, 3),
-            "orientation": np.array([g.pose.orientation for g in gs], np.float64).reshape(-1, 4),
-            "width": np.array([g.width for g in gs], np.float64),
-            "bite_depth": np.array([g.bite_depth for g in gs], np.float64),
-            "min_friction": np.array([g.min_friction for g in gs], np.float64),
-            "quality": np.array([g.quality for g in gs], np.float64),
-            "contacts": np.array([g.contacts for g in gs], np.float64).reshape(-1, 2, 3),
-        }
-        try:
-            self.directory.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=self.directory, prefix=".tmp-", suffix=".npz")
-        except OSError as e:
-            raise GraspError(f"cannot write the grasp cache in {self.directory}: {e}") from None
-        try:
-            os.chmod(tmp, 0o644)
-            with os.fdopen(fd, "wb") as f:
-                np.savez_compressed(f, meta=np.array(json.dumps(meta)), **arrays)  # type: ignore[arg-type]
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except OSError as e:
-            raise GraspError(f"cannot write {path}: {e}") from None
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-        return path
-
-    def get_or_annotate(self, obj: CatalogObject, params: AnnotationParams,
-                        compute: Callable[[], AnnotationResult],
-                        force: bool = False) -> CacheOutcome:
-        """Cached labels, or compute() and store them (always when force)."""
-        path = self.path(obj, params)
-        problem = ""
-        if not force:
-            try:
-                cached = self.load(obj, params)
-            except CorruptCacheError as e:
-                problem = str(e)
-            else:
-                if cached is not None:
-                    return CacheOutcome(cached, CacheStatus.HIT, "", path)
-        result = compute()
-        self.store(obj, params, result)
-        status = (CacheStatus.FORCED if force else
-                  CacheStatus.CORRUPT if problem else CacheStatus.MISS)
-        return CacheOutcome(result, status, problem, path)
-
-
 def timed_annotation(compute: Callable[[], tuple[tuple[Grasp, ...], int]],
                      params: AnnotationParams) -> AnnotationResult:
     """Run compute() -> (grasps, number of points) and wrap it with its wall time."""
@@ -659,3 +511,17 @@ def timed_annotation(compute: Callable[[], tuple[tuple[Grasp, ...], int]],
     grasps, points = compute()
     return AnnotationResult(grasps, params.candidates_for(points), points,
                             time.perf_counter() - t0)
+
+
+_MOVED = frozenset({"CACHE_VERSION", "CacheOutcome", "CacheStatus", "CorruptCacheError",
+                    "GraspCache", "label_key", "label_seed"})
+
+
+def __getattr__(name: str) -> Any:
+    """Transitional: the cache moved to craft_ros.grasp_cache; craft_cli/collect.py and
+    nodes/task_manager_node.py still import it from here until their rewrites land."""
+    if name in _MOVED:
+        from craft_ros import grasp_cache
+
+        return getattr(grasp_cache, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

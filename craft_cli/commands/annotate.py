@@ -13,16 +13,8 @@ import numpy as np
 
 from craft_ros.catalog import CATALOG, CatalogObject, get_object
 from craft_ros.errors import ConfigError
-from craft_ros.grasps import (
-    AnnotationParams,
-    AnnotationResult,
-    CacheStatus,
-    Grasp,
-    GraspCache,
-    annotate,
-    label_seed,
-    timed_annotation,
-)
+from craft_ros.grasp_cache import CacheStatus, GraspCache, label_seed
+from craft_ros.grasps import AnnotationParams, AnnotationResult, Grasp, annotate, timed_annotation
 from sim_bridge.surface import SurfaceCloud, sample_surface
 
 DEFAULT_CACHE = Path("bags/grasp_cache")

@@ -7,11 +7,11 @@ import math
 import sys
 from pathlib import Path
 
+from craft_ros.atomic import dump_json, write_text_atomic
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import list_bags
 from craft_ros.errors import CraftError
 from craft_ros.mixing.episodes import CODE_STAGES, load_trajectory
-from craft_ros.mixing.manifest import dump_json, write_text_atomic
 from craft_ros.mixing.segment import (
     Agreement,
     SegmentRule,

@@ -6,25 +6,14 @@ import json
 import os
 import socket
 from pathlib import Path
-from typing import Any
 
+from craft_ros.atomic import write_json_atomic
 from craft_ros.bags.errors import BagError
 from craft_ros.episode import BagStatus, EpisodeError, EpisodeSummary
 
 SIDECAR = "craft_episode.json"  # inside each bag directory: status + summary
 INDEX = "episodes.jsonl"  # in the output directory: one line per finished episode
 CUSTOM_DATA_KEY = "craft.episode"  # rosbag2 custom_data key holding the summary JSON
-
-
-def write_json_atomic(path: Path, payload: dict[str, Any]) -> None:
-    """Write JSON via a temporary file and rename, so readers never see half a file."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        json.dump(payload, f, indent=2, sort_keys=True)
-        f.write("\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def write_sidecar(bag: Path, summary: EpisodeSummary) -> None:

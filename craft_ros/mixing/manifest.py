@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from pathlib import Path
 from typing import Any
 
+from craft_ros.atomic import dump_json, write_text_atomic
 from craft_ros.errors import CraftError
 
+__all__ = ["dump_json", "write_text_atomic"]  # for craft_ros.mixing.cache until it imports
+# them from craft_ros.atomic, their home
 MANIFEST = "manifest.json"
 FORMAT = "craft-mix/1"
 
@@ -25,21 +27,6 @@ def sha256_file(path: Path, block: int = 1 << 20) -> str:
         while chunk := f.read(block):
             h.update(chunk)
     return h.hexdigest()
-
-
-def dump_json(payload: Any) -> str:
-    """Human-readable, key-sorted JSON (the manifest's on-disk form)."""
-    return json.dumps(payload, indent=2, sort_keys=True) + "\n"
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write via a temporary file and rename."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def read_manifest(mix_dir: Path) -> dict[str, Any]:

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from craft_ros.atomic import dump_json, temporary_for, write_text_atomic
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import list_bags
 from craft_ros.bags.reader import verify_bag
@@ -34,14 +35,7 @@ from craft_ros.mixing.episodes import (
     frame_segments,
     scan_bag,
 )
-from craft_ros.mixing.manifest import (
-    FORMAT,
-    MANIFEST,
-    MixError,
-    dump_json,
-    sha256_file,
-    write_text_atomic,
-)
+from craft_ros.mixing.manifest import FORMAT, MANIFEST, MixError, sha256_file
 from craft_ros.types import EpisodeKind, Stage
 
 P_SRP_WARN = 0.8
@@ -383,7 +377,7 @@ def write_mix(plan: MixPlan, out: Path) -> Path:
     out = Path(out)
     check_out(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
+    tmp = temporary_for(out)  # a directory, renamed into place whole
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
     try:

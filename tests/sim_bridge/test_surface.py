@@ -10,7 +10,8 @@ from numpy.typing import NDArray
 
 import craft_cli.main
 from craft_ros.catalog import CATALOG, CatalogObject, Shape, get_object
-from craft_ros.grasps import AnnotationParams, CacheStatus, GraspCache, annotate, check_grasp
+from craft_ros.grasp_cache import CacheStatus, GraspCache
+from craft_ros.grasps import AnnotationParams, annotate, check_grasp
 from sim_bridge.surface import SurfaceCloud, SurfaceError, sample_surface
 
 SPACING = 0.004  # coarser than the default: the geometry checks do not need density

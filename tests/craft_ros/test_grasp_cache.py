@@ -1,0 +1,109 @@
+"""The grasp label cache: keys, round trips, corrupt and foreign files, unwritable places."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from craft_ros.atomic import stale_temporaries
+from craft_ros.catalog import get_object
+from craft_ros.errors import CraftError
+from craft_ros.grasp_cache import CacheStatus, CorruptCacheError, GraspCache, label_key
+from craft_ros.grasps import AnnotationParams, AnnotationResult, Grasp, GraspError
+from tests.craft_ros.test_grasps import top_down
+
+PARAMS = AnnotationParams()
+
+
+def test_corrupt_cache_error_is_a_grasp_error() -> None:
+    assert issubclass(CorruptCacheError, GraspError)
+    assert issubclass(CorruptCacheError, CraftError)
+
+
+def _result(n: int = 3) -> AnnotationResult:
+    grasps = tuple(Grasp(top_down((0.001 * k, 0.0, 0.0), yaw=0.1 * k), 0.04 + 0.001 * k, 0.02,
+                         0.05, 0.75, ((0.02, 0.0, 0.0), (-0.02, 0.0, 0.0))) for k in range(n))
+    return AnnotationResult(grasps, 1234, 567, 0.5)
+
+
+class Counter:
+    """A compute() that counts its calls."""
+
+    def __init__(self, result: AnnotationResult) -> None:
+        self.result, self.calls = result, 0
+
+    def __call__(self) -> AnnotationResult:
+        self.calls += 1
+        return self.result
+
+
+def test_cache_miss_then_hit_round_trips(tmp_path: Path) -> None:
+    cache = GraspCache(tmp_path / "cache")
+    obj, compute = get_object("red_cube"), Counter(_result())
+    first = cache.get_or_annotate(obj, PARAMS, compute)
+    assert first.status is CacheStatus.MISS
+    second = cache.get_or_annotate(obj, PARAMS, compute)
+    assert second.status is CacheStatus.HIT
+    assert compute.calls == 1
+    assert second.result == compute.result
+    assert second.path == cache.path(obj, PARAMS)
+    assert not list(stale_temporaries(second.path.parent))  # the temporary was renamed
+    forced = cache.get_or_annotate(obj, PARAMS, compute, force=True)
+    assert forced.status is CacheStatus.FORCED
+    assert compute.calls == 2
+
+
+def test_cache_is_keyed_by_model_and_params(tmp_path: Path) -> None:
+    cache = GraspCache(tmp_path)
+    obj, compute = get_object("red_cube"), Counter(_result())
+    cache.get_or_annotate(obj, PARAMS, compute)
+    bigger = dataclasses.replace(obj, size=(0.05, 0.05, 0.05))
+    assert cache.get_or_annotate(bigger, PARAMS, compute).status is CacheStatus.MISS
+    recoloured = dataclasses.replace(obj, name="teal_cube", rgba=(0.0, 0.5, 0.5, 1.0))
+    assert cache.get_or_annotate(recoloured, PARAMS, compute).status is CacheStatus.HIT
+    finer = dataclasses.replace(PARAMS, friction=0.3)
+    assert cache.get_or_annotate(obj, finer, compute).status is CacheStatus.MISS
+    assert compute.calls == 3
+    assert label_key(obj, PARAMS) != label_key(bigger, PARAMS)
+
+
+def test_corrupt_cache_file_is_reannotated(tmp_path: Path) -> None:
+    cache = GraspCache(tmp_path)
+    obj, compute = get_object("blue_block"), Counter(_result())
+    path = cache.get_or_annotate(obj, PARAMS, compute).path
+    path.write_bytes(path.read_bytes()[:100])  # truncated
+    with pytest.raises(CorruptCacheError, match=path.name):
+        cache.load(obj, PARAMS)
+    out = cache.get_or_annotate(obj, PARAMS, compute)
+    assert out.status is CacheStatus.CORRUPT
+    assert path.name in out.problem
+    assert compute.calls == 2
+    assert cache.load(obj, PARAMS) == compute.result  # rewritten and readable again
+    path.write_text("not a zip file")
+    assert cache.get_or_annotate(obj, PARAMS, compute).status is CacheStatus.CORRUPT
+
+
+def test_cache_file_of_another_model_is_rejected(tmp_path: Path) -> None:
+    cache = GraspCache(tmp_path)
+    a, b = get_object("red_cube"), get_object("black_cube")
+    src = cache.store(a, PARAMS, _result())
+    cache.path(b, PARAMS).write_bytes(src.read_bytes())
+    with pytest.raises(CorruptCacheError, match="does not match"):
+        cache.load(b, PARAMS)
+
+
+def test_empty_label_sets_are_cached(tmp_path: Path) -> None:
+    cache = GraspCache(tmp_path)
+    obj = get_object("red_cube")
+    cache.store(obj, PARAMS, AnnotationResult((), 10, 20, 0.1))
+    assert cache.load(obj, PARAMS) == AnnotationResult((), 10, 20, 0.1)
+
+
+def test_unwritable_cache_is_a_grasp_error(tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    cache = GraspCache(blocker / "cache")
+    with pytest.raises(GraspError, match="cannot write"):
+        cache.store(get_object("red_cube"), PARAMS, _result())
