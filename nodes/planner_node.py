@@ -19,7 +19,7 @@ import numpy as np
 
 from craft_ros.collision import Box, CollisionChecker
 from craft_ros.errors import ConfigError, CraftError
-from craft_ros.grasp_planning import object_box
+from craft_ros.grasp_planning import grasp_contacts, object_box
 from craft_ros.kinematics import IKOptions
 from craft_ros.motion import (
     MotionKind,
@@ -148,10 +148,7 @@ class PlannerNode(LoopNode):
     def checker(self, req: MotionRequest, margin: float) -> CollisionChecker:
         """The collision checker of a request (allowed contacts, held object)."""
         scene = self.scene_source.scene()
-        allowed: list[tuple[str, str]] = []
-        for name in req.allow_contact:
-            allowed += [("panda_leftfinger", name), ("panda_rightfinger", name),
-                        ("panda_hand", name)]
+        allowed = [pair for name in req.allow_contact for pair in grasp_contacts(name)]
         attached: Box | None = None
         if req.attached:
             poses = self.scene_source.object_poses()
