@@ -1,12 +1,16 @@
-"""Rigid transforms: positions in metres, quaternions (x, y, z, w) as in ROS."""
+"""Rigid transforms: positions in metres, quaternions (x, y, z, w) as in ROS.
+
+The rotation maths is craft_ros.rotations; these are its scalar (tuple) forms for Pose.
+"""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
+from craft_ros import rotations
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -14,53 +18,22 @@ Quat = tuple[float, float, float, float]
 
 def quat_from_euler(roll: float, pitch: float, yaw: float) -> Quat:
     """Quaternion of fixed-axis roll-pitch-yaw (R = Rz(yaw) Ry(pitch) Rx(roll))."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-        cr * cp * cy + sr * sp * sy,
-    )
+    return _quat(rotations.rpy_to_quat((roll, pitch, yaw)))
 
 
 def quat_to_matrix(q: Quat) -> NDArray[np.float64]:
-    """3x3 rotation matrix of a unit quaternion (x, y, z, w)."""
-    x, y, z, w = q
-    n = x * x + y * y + z * z + w * w
-    if n < 1e-12:
-        raise ValueError("zero quaternion")
-    s = 2.0 / n
-    return np.array(
-        [
-            [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
-            [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
-            [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)],
-        ]
-    )
+    """3x3 rotation matrix of a quaternion (x, y, z, w); ValueError for a zero one."""
+    return rotations.quat_to_matrix(q)
 
 
 def matrix_to_quat(m: NDArray[np.float64]) -> Quat:
     """Unit quaternion (x, y, z, w) of a 3x3 rotation matrix, w >= 0."""
-    tr = float(m[0, 0] + m[1, 1] + m[2, 2])
-    if tr > 0:
-        s = math.sqrt(tr + 1.0) * 2
-        q = ((m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s)
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
-        q = (0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s)
-    elif m[1, 1] > m[2, 2]:
-        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
-        q = ((m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s)
-    else:
-        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
-        q = ((m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s)
+    return _quat(rotations.matrix_to_quat(m))
+
+
+def _quat(q: NDArray[np.float64]) -> Quat:
     x, y, z, w = (float(v) for v in q)
-    if w < 0:
-        x, y, z, w = -x, -y, -z, -w
-    n = math.sqrt(x * x + y * y + z * z + w * w)
-    return (x / n, y / n, z / n, w / n)
+    return (x, y, z, w)
 
 
 @dataclass(frozen=True)

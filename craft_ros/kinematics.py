@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from craft_ros.errors import CraftError
 from craft_ros.geometry import Pose
+from craft_ros.rotations import rotation_error
 
 FloatArray = NDArray[np.float64]
 
@@ -129,31 +130,6 @@ def jacobian_from_frames(frames: FloatArray, link: int = TCP) -> FloatArray:
 def jacobian(q: ArrayLike, link: str = "panda_grasptarget") -> FloatArray:
     """Geometric Jacobian (..., 6, 7) of a link at q (linear rows first)."""
     return jacobian_from_frames(fk_frames(q), LINK_INDEX[link])
-
-
-def rotation_error(r_target: FloatArray, r: FloatArray) -> FloatArray:
-    """Rotation vector (..., 3) taking r to r_target, in the base frame (log of Rt R^T)."""
-    re = r_target @ np.swapaxes(r, -1, -2)
-    vee = 0.5 * np.stack([re[..., 2, 1] - re[..., 1, 2], re[..., 0, 2] - re[..., 2, 0],
-                          re[..., 1, 0] - re[..., 0, 1]], axis=-1)
-    cos = np.clip(0.5 * (np.trace(re, axis1=-2, axis2=-1) - 1.0), -1.0, 1.0)
-    sin = np.linalg.norm(vee, axis=-1)
-    angle = np.arctan2(sin, cos)
-    scale = np.where(sin > 1e-9, angle / np.maximum(sin, 1e-12), 1.0)
-    out = vee * scale[..., None]
-    near_pi = cos < -0.999
-    if np.any(near_pi):
-        # sin(angle) ~ 0: take the axis from the symmetric part, sign from the skew part.
-        sym = 0.5 * (re[near_pi] + np.swapaxes(re[near_pi], -1, -2))
-        diag = np.clip((np.diagonal(sym, axis1=-2, axis2=-1) - cos[near_pi, None])
-                       / (1.0 - cos[near_pi, None]), 0.0, None)
-        k = np.argmax(diag, axis=-1)
-        col = np.take_along_axis(sym, k[:, None, None].repeat(3, axis=1), axis=2)[..., 0]
-        col = col - np.eye(3)[k] * cos[near_pi, None]
-        axis = col / np.linalg.norm(col, axis=-1, keepdims=True)
-        sign = np.where(np.sum(axis * vee[near_pi], axis=-1) < 0, -1.0, 1.0)
-        out[near_pi] = axis * (sign * angle[near_pi])[:, None]
-    return out
 
 
 class IKFailure(StrEnum):

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from craft_ros.episode import Segment
 from craft_ros.errors import CraftError
 from craft_ros.mixing.episodes import CODE_STAGES, STAGE_CODES, UNTAGGED, Trajectory
+from craft_ros.rotations import z_axes
 from craft_ros.types import Stage
 
 F64 = NDArray[np.float64]
@@ -55,8 +56,7 @@ class SegmentRule:
 
 def approach_vectors(quat: F64) -> F64:
     """z axis of each orientation (x, y, z, w): (T, 4) -> (T, 3)."""
-    x, y, z, w = (quat[:, i] for i in range(4))
-    return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=1)
+    return z_axes(quat)
 
 
 def near_target(ee_pos: F64, ee_quat: F64, target_pos: F64, rule: SegmentRule) -> NDArray[np.bool_]:
