@@ -35,9 +35,10 @@ EPISODE_TIMEOUT = 400.0  # wall seconds for one episode on a loaded 2-core machi
 class Run:
     """A `craft collect` process in its own session, its output in files."""
 
-    def __init__(self, out: Path, *args: str, preexec: Callable[[], None] | None = None):
+    def __init__(self, out: Path, *args: str, preexec: Callable[[], None] | None = None,
+                 logs: Path | None = None):
         self.out = out
-        self.log = out.parent / f"{out.name}-{time.monotonic_ns()}"
+        self.log = (logs or out.parent) / f"{out.name}-{time.monotonic_ns()}"
         self.stdout, self.stderr = Path(f"{self.log}.out"), Path(f"{self.log}.err")
         with open(self.stdout, "w") as o, open(self.stderr, "w") as e:
             self.proc = subprocess.Popen(
@@ -245,10 +246,10 @@ def test_no_node_outlives_craft_collect(tmp_path, sig):
 
 @pytest.fixture
 def small_disk(tmp_path: Path) -> Iterator[tuple[Path, Callable[[], None] | None]]:
-    """A 160 MB tmpfs (if this machine lets us mount one); else a per-file size limit."""
+    """A 400 MB tmpfs (if this machine lets us mount one); else a per-file size limit."""
     mnt = tmp_path / "disk"
     mnt.mkdir()
-    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=160m", "tmpfs", str(mnt)],
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=400m", "tmpfs", str(mnt)],
                              capture_output=True).returncode == 0
     if mounted:
         yield mnt, None
@@ -263,15 +264,12 @@ def small_disk(tmp_path: Path) -> Iterator[tuple[Path, Callable[[], None] | None
 def fill(directory: Path) -> Path:
     """Fill the filesystem of directory up to the last byte."""
     filler = directory / "filler"
-    with open(filler, "wb") as f:
-        with contextlib.suppress(OSError):
-            while True:
-                f.write(b"\0" * (1 << 20))
-                f.flush()
-        with contextlib.suppress(OSError):
-            while True:
-                f.write(b"\0" * 4096)
-                f.flush()
+    with contextlib.suppress(OSError), open(filler, "wb") as f:  # it may be full already
+        for block in (1 << 20, 4096):
+            with contextlib.suppress(OSError):
+                while True:
+                    f.write(b"\0" * block)
+                    f.flush()
     return filler
 
 
@@ -280,7 +278,7 @@ def test_full_disk_is_one_line_keeps_what_was_done_and_resume_completes(tmp_path
     disk, limit = small_disk
     out = disk / "d"
     n = 1 if limit else 2  # a per-file limit fails the first episode, a full disk the second
-    run = Run(out, "--episodes", str(n), "--seed", "0", preexec=limit)
+    run = Run(out, "--episodes", str(n), "--seed", "0", preexec=limit, logs=tmp_path)
     second = ""
     if limit is None:
         wait_for(lambda: recording(out, but="ep_train_000000"), 2 * EPISODE_TIMEOUT,
@@ -304,8 +302,8 @@ def test_full_disk_is_one_line_keeps_what_was_done_and_resume_completes(tmp_path
     if limit is None:
         assert status(out / "ep_train_000000") is BagStatus.COMPLETE
         assert verify_bag(out / "ep_train_000000").ok
-        filler.unlink()
-    again = collect(out, "--episodes", str(n), "--seed", "0", "--resume")
+        filler.unlink(missing_ok=True)
+    again = collect(out, "--episodes", str(n), "--seed", "0", "--resume", logs=tmp_path)
     assert again.proc.returncode == 0, again.err()[-3000:]
     complete = assert_n_complete_verified(out, n)
     assert complete[-1] == f"{second or 'ep_train_000000'}.a1"
