@@ -292,9 +292,9 @@ class Collection:
                                f"episode (last: exit {failure.code}, {failure.last_line!r})")
         if done >= self.targets[w]:
             return None
-        print(f"\nnode {failure.node} of worker {w} died (exit {failure.code}); its episode is "
-              f"kept as incomplete, restarting the graph "
-              f"({self._in_a_row[w]}/{self.max_restarts})", file=sys.stderr, flush=True)
+        say(sys.stderr, f"\nnode {failure.node} of worker {w} died (exit {failure.code}); its "
+                        f"episode is kept as incomplete, restarting the graph "
+                        f"({self._in_a_row[w]}/{self.max_restarts})")
         return self.launcher(w, bags).start()
 
 
