@@ -3,17 +3,14 @@
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from craft_ros.bags.layout import read_sidecar
 from craft_ros.bags.reader import verify_bag
-from craft_ros.episode import BagStatus
 from craft_ros.types import Stage
 
 pytestmark = pytest.mark.graph
@@ -91,26 +88,4 @@ def test_bad_arguments_are_one_line_errors(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-def test_interrupt_keeps_finished_episodes(tmp_path):
-    out = tmp_path / "interrupted"
-    proc = subprocess.Popen([*CRAFT, "collect", "--mode", "full", "--out", str(out),
-                             "--episodes", "5", "--seed", "10"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    index = out / "episodes.jsonl"
-    deadline = time.monotonic() + 300
-    while time.monotonic() < deadline and not (index.exists() and index.read_text().strip()):
-        time.sleep(0.5)
-    assert index.exists(), "no episode finished in time"
-    time.sleep(3.0)  # well into the next episode
-    proc.send_signal(signal.SIGINT)
-    proc.communicate(timeout=120)
-    summary = json.loads((out / "summary.json").read_text())
-    finished = [r for r in summary["episodes"] if r["status"] == "complete"]
-    assert finished
-    for row in finished:
-        assert verify_bag(out / row["bag"]).ok
-    unfinished = [r for r in summary["episodes"] if r["status"] != "complete"]
-    for row in unfinished:
-        assert read_sidecar(out / row["bag"]).status in (BagStatus.INCOMPLETE,
-                                                         BagStatus.DISCARDED)
-        assert not verify_bag(out / row["bag"]).ok
+# Ctrl-C, SIGKILL, SIGHUP, dying nodes and full disks: tests/craft_cli/test_faults.py.
