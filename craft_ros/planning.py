@@ -11,17 +11,25 @@ holds as long as (a) RRTConnect and the simplifier finish before their time limi
 stops them at a machine-dependent point) and (b) no other thread creates OMPL RNGs meanwhile
 (OMPL's seed generator is global). ``PlanInfo.simplify_hit_time_limit`` reports (a).
 
-Time parameterisation. Ruckig's community version has no intermediate waypoints, so paths are
-retimed by path scaling: the path is split at its corners (consecutive joint-space directions
+Time parameterisation. ``smooth_time_parameterize`` (what the motion nodes use) times a whole
+path as ONE profile through its waypoints: a natural cubic spline in joint space through the
+waypoints (chord-length parameter), timed time-optimally by toppra under the joint velocity and
+acceleration limits, at rest only at the two ends. The spline is collision-checked densely; where
+it leaves the collision-free corridor the colliding polyline segments are split (the spline then
+hugs the checked polyline) and the check repeated; if that does not converge, or toppra fails,
+the path is retimed by ``time_parameterize`` instead.
+
+``time_parameterize`` (the fallback) is path scaling with ruckig, whose community version has no
+intermediate waypoints: the path is split at its corners (consecutive joint-space directions
 more than ``corner_angle`` apart; every vertex of an OMPL path, none inside a dense Cartesian
 path), and each piece is traversed from rest to rest along its own polyline with a 1-DOF ruckig
 profile of the arc length s, whose velocity/acceleration/jerk limits are the joint limits
 divided by the largest |dq_j/ds| on the piece. Straight pieces are then exactly time-optimal
-under the box limits and the robot never leaves the collision-checked polyline. Durations are
-whole 120 Hz periods (ruckig's discrete durations), so the samples lie on one 120 Hz grid that
-starts at the start and ends exactly at the goal, at rest. The sampled trajectory is verified
-by finite differences and the limits scaled down and retried if the curvature of a dense piece
-pushes a joint over them.
+under the box limits and the robot never leaves the collision-checked polyline.
+
+Either way the samples lie on one 120 Hz grid that starts at the start and ends exactly at the
+goal, at rest, and their finite-difference velocities and accelerations are verified against
+the limits (the spline's timing is stretched, ruckig's limits scaled down, until they hold).
 """
 
 from __future__ import annotations
@@ -33,6 +41,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -485,6 +494,160 @@ def time_parameterize(
     return JointTrajectory(ARM_JOINTS, times, positions, velocities)
 
 
+class Timing(StrEnum):
+    """How a path was timed."""
+
+    SPLINE = "spline"  # one toppra profile along a spline through the waypoints
+    PIECEWISE = "piecewise"  # fallback: ruckig rest-to-rest between corners
+
+
+@dataclass(frozen=True)
+class TimingInfo:
+    """Diagnostics of smooth_time_parameterize."""
+
+    timing: Timing
+    refinements: int  # rounds of polyline splitting before the spline stayed collision-free
+    reason: str = ""  # why the fallback was taken
+
+
+_TOPPRA_GRID_STEP = 0.01  # rad of chord length between toppra gridpoints (at most)
+
+
+def _dedupe(path: FloatArray) -> FloatArray:
+    keep = np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-9
+    return np.vstack([path[:1], path[1:][keep]])
+
+
+def _chord(path: FloatArray) -> FloatArray:
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+
+
+def load_timing() -> None:
+    """Import toppra now (it takes seconds: matplotlib, scipy) rather than in the first plan."""
+    import toppra
+
+    toppra.setup_logging("ERROR")
+
+
+def _spline(path: FloatArray) -> Any:
+    import toppra
+
+    return toppra.SplineInterpolator(_chord(path), path, bc_type="natural")
+
+
+def _spline_collisions(spline: Any, chord: FloatArray, checker: CollisionChecker,
+                       resolution: float) -> NDArray[np.intp]:
+    """Indices of the polyline segments whose stretch of the spline is invalid (checked every
+    resolution / 2 of chord length, which bounds each joint's step near the polyline)."""
+    n = max(2, math.ceil(2.0 * float(chord[-1]) / resolution) + 1)
+    ss = np.linspace(0.0, float(chord[-1]), n)
+    bad = ~checker.valid(spline(ss))
+    if not bad.any():
+        return np.zeros(0, np.intp)
+    seg = np.clip(np.searchsorted(chord, ss[bad], side="right") - 1, 0, len(chord) - 2)
+    return np.unique(seg)
+
+
+def _toppra_profile(spline: Any, length: float, lim: Limits) -> Any:
+    import toppra.algorithm as algo
+    import toppra.constraint as tc
+
+    grid = np.linspace(0.0, length, max(100, math.ceil(length / _TOPPRA_GRID_STEP) + 1))
+    vel = tc.JointVelocityConstraint(np.stack([-lim.velocity, lim.velocity], axis=1))
+    acc = tc.JointAccelerationConstraint(
+        np.stack([-lim.acceleration, lim.acceleration], axis=1),
+        discretization_scheme=tc.DiscretizationType.Interpolation)
+    inst = algo.TOPPRA([vel, acc], spline, gridpoints=grid, parametrizer="ParametrizeConstAccel")
+    return inst.compute_trajectory(0.0, 0.0)
+
+
+def _sample_profile(profile: Any, start: FloatArray, goal: FloatArray, lim: Limits,
+                    hz: float, max_retries: int) -> tuple[FloatArray, FloatArray]:
+    """Positions and velocities of a toppra trajectory on the hz grid, stretched in time (a
+    whole number of periods, then more if a finite difference exceeds the limits)."""
+    duration = float(profile.duration)
+    stretch = 1.0
+    for _ in range(max_retries + 1):
+        k = max(1, math.ceil(duration * stretch * hz - 1e-9))
+        f = k / hz / duration  # >= stretch: time runs f times slower than the profile
+        t = np.arange(k + 1) / hz / f
+        q = np.asarray(profile(t), dtype=np.float64)
+        v = np.asarray(profile(t, 1), dtype=np.float64) / f
+        q[0], q[-1], v[0], v[-1] = start, goal, 0.0, 0.0
+        fv = np.diff(q, axis=0) * hz
+        fa = np.diff(np.vstack([np.zeros(DOF), fv, np.zeros(DOF)]), axis=0) * hz
+        over = max(float(np.max(np.abs(fv) / lim.velocity)),
+                   float(np.sqrt(np.max(np.abs(fa) / lim.acceleration))))
+        if over <= 1.0 + 1e-9:
+            return q, v
+        stretch = f * over * 1.001
+    raise PlanningError(PlanningFailure.TIME_PARAMETERIZATION,
+                        f"the spline's samples exceed the limits by {over:.3f}x")
+
+
+def smooth_time_parameterize(
+    path: ArrayLike,
+    checker: CollisionChecker,
+    limits: Limits | None = None,
+    hz: float = SAMPLE_HZ,
+    resolution: float = math.radians(1.0),
+    max_refinements: int = 4,
+    max_retries: int = 8,
+    info: Callable[[TimingInfo], None] | None = None,
+) -> JointTrajectory:
+    """One continuous profile (rest at the two ends only) through a joint path (n, 7).
+
+    A natural cubic spline through the waypoints, timed by toppra under `limits` (velocity and
+    acceleration; toppra has no jerk limit), sampled at `hz`. The spline is checked against
+    `checker` every `resolution`/2 of joint motion; the segments where it collides are split
+    (up to `max_refinements` rounds). If it still collides or toppra fails, the path is timed
+    by time_parameterize (rest-to-rest between corners, on the checked polyline). `info`, if
+    given, receives TimingInfo. Deterministic: the same path gives the same trajectory.
+    """
+    lim = limits or Limits()
+    p = np.asarray(path, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != DOF or len(p) == 0 or not np.all(np.isfinite(p)):
+        raise PlanningError(PlanningFailure.INVALID_REQUEST,
+                            f"path must be (n, 7) finite, got shape {p.shape}")
+    knots = _dedupe(p)
+    reason = ""
+    rounds = 0
+    if len(knots) < 2:
+        reason = "the path does not move"
+    else:
+        while True:
+            spline = _spline(knots)
+            chord = _chord(knots)
+            bad = _spline_collisions(spline, chord, checker, resolution)
+            if len(bad) == 0:
+                break
+            if rounds == max_refinements:
+                reason = f"the spline leaves the free corridor after {rounds} refinements"
+                break
+            rounds += 1
+            mids = 0.5 * (knots[bad] + knots[bad + 1])
+            knots = np.insert(knots, bad + 1, mids, axis=0)
+        if not reason:
+            try:
+                profile = _toppra_profile(spline, float(chord[-1]), lim)
+            except (ValueError, RuntimeError) as e:
+                profile, reason = None, f"toppra: {e}"
+            if profile is None:
+                reason = reason or "toppra found no parameterisation"
+            else:
+                try:
+                    q, v = _sample_profile(profile, p[0], p[-1], lim, hz, max_retries)
+                except PlanningError as e:
+                    reason = str(e)
+                else:
+                    if info:
+                        info(TimingInfo(Timing.SPLINE, rounds))
+                    return JointTrajectory(ARM_JOINTS, np.arange(len(q)) / hz, q, v)
+    if info:
+        info(TimingInfo(Timing.PIECEWISE, 0, reason))
+    return time_parameterize(p, lim, hz)
+
+
 def cartesian_deviation(traj: JointTrajectory, a: ArrayLike, b: ArrayLike) -> float:
     """Largest distance (m) of the TCP at the trajectory samples from the segment a-b."""
     pa, pb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
@@ -501,12 +664,16 @@ __all__ = [
     "PlannerOptions",
     "PlanningError",
     "PlanningFailure",
+    "Timing",
+    "TimingInfo",
     "cartesian_deviation",
     "interpolate_path",
+    "load_timing",
     "plan_cartesian",
     "plan_joint_path",
     "plan_to_pose",
     "seed_ompl",
+    "smooth_time_parameterize",
     "solve_goal",
     "time_parameterize",
 ]

@@ -20,7 +20,7 @@ from craft_ros.geometry import Pose
 from craft_ros.grasp_planning import grasp_contacts
 from craft_ros.kinematics import fk_pose
 from craft_ros.motion import GraspRequest, GraspStatus, MotionState
-from craft_ros.planning import Limits, plan_cartesian, time_parameterize
+from craft_ros.planning import Limits, load_timing, plan_cartesian, smooth_time_parameterize
 from msgs_py import contract as c
 from nodes.arm import ArmInterface
 from nodes.common import (
@@ -68,6 +68,7 @@ class GraspExecutorNode(LoopNode):
         message_subscription(self, c.GRASP_REQUEST, GraspRequest, self.requests.append)
         s = self.config.speed
         self.limits = Limits().scaled(s, s, s)
+        load_timing()
 
     def report(self, status: GraspStatus) -> None:
         """Publish a status (and log failures)."""
@@ -88,7 +89,7 @@ class GraspExecutorNode(LoopNode):
         """Plan (sim paused) and execute a near-linear TCP motion."""
         with self.arm.paused(self.config.pause_sim):
             path = plan_cartesian(self.arm.current(), target, checker, self.rng)
-            traj = time_parameterize(path, self.limits)
+            traj = smooth_time_parameterize(path, checker, self.limits)
             start = self.arm.send(traj, barrier=self.config.pause_sim)
         err = self.arm.wait_done(traj, start)
         if err > 0.05:

@@ -1,10 +1,12 @@
-"""planner node: collision-free motions of the TCP on request (OMPL RRTConnect + ruckig).
+"""planner node: collision-free motions of the TCP on request (OMPL RRTConnect + toppra).
 
 A MotionRequest on /craft/motion/request is planned against the planning scene (FREE: joint
 space, RRTConnect + simplification, to an IK solution or the given joint goal; LINEAR: a
-near-straight Cartesian line), time-parameterised with ruckig under the Panda's limits at
-120 Hz, sent on /arm/joint_trajectory and watched until executed. The result, with the reason
-when planning fails, goes to /craft/motion/status. The sim is paused while planning.
+near-straight Cartesian line), time-parameterised as one profile through its waypoints
+(toppra along a collision-checked spline; ruckig rest-to-rest between corners as the fallback)
+under the Panda's limits at 120 Hz, sent on /arm/joint_trajectory and watched until executed.
+The result, with the reason when planning fails, goes to /craft/motion/status. The sim is
+paused while planning.
 """
 
 from __future__ import annotations
@@ -30,10 +32,13 @@ from craft_ros.motion import (
 from craft_ros.planning import (
     Limits,
     PlannerOptions,
+    Timing,
+    TimingInfo,
+    load_timing,
     plan_cartesian,
     plan_joint_path,
+    smooth_time_parameterize,
     solve_goal,
-    time_parameterize,
 )
 from craft_ros.trajectory import JointTrajectory
 from msgs_py import contract as c
@@ -93,6 +98,7 @@ class PlannerNode(LoopNode):
         self.requests: deque[MotionRequest] = deque()
         message_subscription(self, c.MOTION_REQUEST, MotionRequest, self.requests.append)
         self.limits = Limits().scaled(self.config.speed, self.config.speed, self.config.speed)
+        load_timing()  # toppra's import takes seconds: not inside the first plan
         self.get_logger().info(f"planner ready (scene from {self.config.scene_source.value})")
 
     def _make_scene_source(self) -> SceneSource:
@@ -178,7 +184,12 @@ class PlannerNode(LoopNode):
                                   IKOptions(n_seeds=8, max_iterations=100))
             path = plan_joint_path(q0, goal, checker, self.rng,
                                    PlannerOptions(timeout=self.config.timeout_s))
-        return time_parameterize(path, limits)
+        return smooth_time_parameterize(path, checker, limits, info=self.on_timing)
+
+    def on_timing(self, info: TimingInfo) -> None:
+        """Log when a path falls back to rest-to-rest timing."""
+        if info.timing is Timing.PIECEWISE and len(info.reason) > 0:
+            self.get_logger().info(f"piecewise timing: {info.reason}")
 
 
 def main(args: list[str] | None = None) -> None:
