@@ -77,12 +77,16 @@ class PlannerConfig:
     linear_margin: float = param(0.003, "collision margin of linear motions (m)", lo=0.0,
                                  live=True)
     pause_sim: bool = param(True, "pause the sim while planning", live=True)
+    settle_s: float = param(0.0, "sim time past a trajectory's end before it counts as done "
+                            "(s; 0: the next motion may start at once)", lo=0.0, live=True)
 
     def __post_init__(self) -> None:
         if not 0 < self.speed <= 1:
             raise ConfigError(f"speed must be in (0, 1], got {self.speed}")
         if self.timeout_s <= 0 or self.margin < 0 or self.linear_margin < 0:
             raise ConfigError("timeout_s must be > 0 and margins >= 0")
+        if self.settle_s < 0:
+            raise ConfigError(f"settle_s must be >= 0, got {self.settle_s}")
 
 
 class PlannerNode(LoopNode):
@@ -138,7 +142,7 @@ class PlannerNode(LoopNode):
         self.report(MotionStatus(req.request_id, MotionState.ACCEPTED, "", planning_s,
                                  traj.duration))
         try:
-            err = self.arm.wait_done(traj, start)
+            err = self.arm.wait_done(traj, start, settle_s=self.config.settle_s)
         except CraftError as e:
             self.report(MotionStatus(req.request_id, MotionState.FAILED, f"execution: {e}",
                                      planning_s, traj.duration))
