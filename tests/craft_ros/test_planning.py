@@ -317,7 +317,7 @@ def test_smooth_timing_of_a_cartesian_line_stays_on_the_line():
 
 # A joint-space corner whose natural spline swings 7 cm (at the TCP) outside the polyline,
 # and a 2 cm cube there: the polyline is free, the unrefined spline is not.
-CORNER = np.stack([HOME, HOME + [0.6, 0, 0, 0, 0, 0, 0], HOME + [0.6, 1.2, 0, 0, 0, 0, 0]])
+CORNER = HOME + np.array([[0.0] * 7, [0.6, 0, 0, 0, 0, 0, 0], [0.6, 1.2, 0, 0, 0, 0, 0]])
 BUMP = PlanningScene((Box("bump", (0.01, 0.01, 0.01), Pose((0.269, 0.375, 0.327))),),
                      table_height=None)
 
