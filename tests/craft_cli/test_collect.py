@@ -11,6 +11,7 @@ import pytest
 
 from craft_ros.bags.layout import read_sidecar
 from craft_ros.bags.reader import verify_bag
+from craft_ros.mixing.stillness import StillStats, bag_still_stats
 from craft_ros.types import Stage
 
 pytestmark = pytest.mark.graph
@@ -51,6 +52,18 @@ def test_every_episode_verifies_with_srp_pip_srp_stages(two_episodes):
         assert "planning_s" in s.info
         assert "wall_s" in s.info
     assert totals["succeeded"] >= 1
+
+
+def test_srp_segments_stop_only_between_motions(two_episodes):
+    """Each planned path is one profile: inside SRP segments (the episode's still ends, the
+    settling before the first motion and the wait after the release, trimmed) the arm stands
+    still only at the few rests between requests."""
+    total = StillStats(0, 0)
+    for row in json.loads((two_episodes / "summary.json").read_text())["episodes"]:
+        if row["status"] == "complete":
+            total += bag_still_stats(two_episodes / row["bag"], trim_ends=True)
+    assert total.frames > 60
+    assert total.fraction < 0.05, total
 
 
 def test_same_seed_gives_same_scene_plan_and_stages(two_episodes, tmp_path):
