@@ -54,6 +54,7 @@ def test_every_episode_verifies_with_srp_pip_srp_stages(two_episodes):
     assert totals["succeeded"] >= 1
 
 
+@pytest.mark.timeout(900)  # the first test to use two_episodes pays for its collection
 def test_srp_segments_stop_only_between_motions(two_episodes):
     """Each planned path is one profile: inside SRP segments (the episode's still ends, the
     settling before the first motion and the wait after the release, trimmed) the arm stands
