@@ -19,6 +19,7 @@ import json
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -155,6 +156,7 @@ class TaskManagerNode(LoopNode):
         self.counts = {"episodes": 0, "succeeded": 0, "discarded": 0, "no_grasp": 0}
         self._request = 0
         self._attempts: dict[int, int] = {}
+        self._open = ""  # the episode the recorder is writing
 
     # --- subscriptions ------------------------------------------------------------------
     def on_motion_status(self, status: MotionStatus) -> None:
@@ -173,6 +175,19 @@ class TaskManagerNode(LoopNode):
         self.recorder = status
 
     # --- helpers ------------------------------------------------------------------------
+    def spin_until(self, done: Callable[[], bool], timeout_s: float,
+                   what: str = "condition") -> None:
+        """LoopNode.spin_until, but a recorder that fails mid-episode stops every wait: its
+        bag is already marked incomplete, and further motions would record nothing."""
+
+        def check() -> bool:
+            r = self.recorder
+            if self._open and r.state is RecorderState.ERROR and r.episode_id == self._open:
+                raise RecorderError(f"recorder could not write {self._open}: {r.reason}")
+            return done()
+
+        super().spin_until(check, timeout_s, what)
+
     def set_stage(self, stage: Stage) -> None:
         """Publish a stage transition."""
         self.stage = stage
@@ -367,11 +382,13 @@ class TaskManagerNode(LoopNode):
                         self.config.recorder_timeout_s, f"the recorder to open {eid}")
         if self.recorder.state is RecorderState.ERROR:
             raise RecorderError(f"recorder refused {eid}: {self.recorder.reason}")
+        self._open = eid
 
     def end(self, summary: EpisodeSummary, success: bool | None, score: float | None,
             **info: Any) -> None:
         """Close the episode and wait until the recorder has written it."""
         eid = summary.episode_id
+        self._open = ""
         self.pub_episode.publish(json_string(end_event(eid, success, score, **info)))
         self.spin_until(lambda: self.recorder.episode_id == eid
                         and self.recorder.state is not RecorderState.RECORDING,
