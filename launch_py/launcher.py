@@ -244,13 +244,14 @@ def _close(stream: IO[str] | None) -> None:
 
 
 def run_until_signal(launcher: Launcher) -> ExitReason:
-    """Start a graph and run it until SIGINT/SIGTERM or until a node's policy ends it."""
+    """Start a graph and run it until SIGINT/SIGTERM/SIGHUP or until a node's policy ends it."""
     stop = threading.Event()
 
     def handler(signum: int, frame: FrameType | None) -> None:
         stop.set()
 
-    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    stops = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)  # SIGHUP: the terminal closed
+    previous = {s: signal.signal(s, handler) for s in stops}
     try:
         launcher.start()
         reason = launcher.wait(stop=stop)
