@@ -73,13 +73,14 @@ def craft(*args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
                           capture_output=True, text=True, timeout=timeout)
 
 
-def test_craft_launch_stops_cleanly_on_sigint(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGHUP])  # SIGHUP: terminal closed
+def test_craft_launch_stops_cleanly_on_sigint(tmp_path, sig):
     proc = subprocess.Popen(
         [sys.executable, "-c", "from craft_cli.main import main; main()", "launch", "sim",
          "--log-dir", str(tmp_path)], stderr=subprocess.PIPE, text=True)
     log = tmp_path / "sim.log"
     assert wait_for(lambda: log.exists() and "sim ready" in log.read_text(), timeout=60)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err
     assert "started on ROS_DOMAIN_ID=" in err
