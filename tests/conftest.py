@@ -18,7 +18,8 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
-from std_msgs.msg import String
+from std_msgs.msg import Float64, String
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from craft_ros.episode import EpisodeSummary, begin_event, end_event
 from craft_ros.types import EpisodeKind, Split, Stage
@@ -27,7 +28,7 @@ from launch_py.graphs import record_graph
 from launch_py.launcher import Launcher
 from msgs_py import contract as c
 from msgs_py.contract import Topic
-from msgs_py.messages import from_time, json_string, msg_class
+from msgs_py.messages import from_time, json_string, msg_class, to_time
 from nodes.common import UP_MARK, qos_profile
 
 GRAPH_FIXTURES = frozenset({"launch", "probe_factory", "recorded_bag"})
@@ -141,16 +142,28 @@ def probe_factory() -> Iterator[Callable[[int], Probe]]:
 
 
 class TaskSide:
-    """The probe playing task manager: stage, instruction and episode events."""
+    """The probe as task manager: stages, instruction and episode events, and optionally a
+    small arm motion and the gripper. The one scripted task side of the tests."""
 
-    def __init__(self, probe):
+    def __init__(self, probe: Probe) -> None:
         self.probe = probe
         node = probe.node
         self.pub = {t.name: node.create_publisher(String, t.name, qos_profile(t.qos))
                     for t in (c.STAGE, c.INSTRUCTION, c.EPISODE)}
+        self.arm = node.create_publisher(JointTrajectory, c.ARM_TRAJECTORY.name,
+                                         qos_profile(c.ARM_TRAJECTORY.qos))
+        self.gripper = node.create_publisher(Float64, c.GRIPPER_COMMAND.name,
+                                             qos_profile(c.GRIPPER_COMMAND.qos))
         self.status = probe.subscribe(c.RECORDER_STATUS)
         self.clock = probe.subscribe(c.CLOCK)
-        assert probe.spin_until(lambda: bool(self.status) and len(self.clock) > 10, timeout=60)
+        self.joints = probe.subscribe(c.JOINT_STATES)
+        self.scene = probe.subscribe(c.SIM_SCENE)
+        assert probe.spin_until(lambda: bool(self.status) and bool(self.scene)
+                                and len(self.clock) > 10 and bool(self.joints), timeout=60)
+
+    def objects(self) -> list[str]:
+        """Names of the objects in the current scene."""
+        return [o["name"] for o in json.loads(self.scene[-1].data)["objects"]]
 
     def now(self) -> int:
         return from_time(self.clock[-1].clock)
@@ -172,9 +185,24 @@ class TaskSide:
     def stage(self, stage: Stage) -> None:
         self.pub[c.STAGE.name].publish(String(data=stage.value))
 
-    def begin(self, episode_id: str, kind: EpisodeKind = EpisodeKind.FULL) -> None:
-        summary = EpisodeSummary(episode_id, kind, seed=1, split=Split.TRAIN, target="red_cube",
-                                 instruction="pick up the red cube")
+    def move_arm(self, delta: float, seconds: float) -> None:
+        """Joint trajectory from the current arm position to one with joints 1 and 4 moved."""
+        q0 = list(self.joints[-1].position[:7])
+        q1 = list(q0)
+        q1[0] += delta
+        q1[3] += delta / 2
+        msg = JointTrajectory(joint_names=list(c.ARM_JOINTS))
+        msg.points = [
+            JointTrajectoryPoint(positions=q0, time_from_start=to_time(0)),
+            JointTrajectoryPoint(positions=q1, time_from_start=to_time(int(seconds * 1e9))),
+        ]
+        self.arm.publish(msg)
+
+    def begin(self, episode_id: str, kind: EpisodeKind = EpisodeKind.FULL,
+              target: str = "red_cube") -> None:
+        label = target.replace("_", " ")
+        summary = EpisodeSummary(episode_id, kind, seed=0, split=Split.TRAIN, target=target,
+                                 instruction=f"pick up the {label}")
         self.pub[c.INSTRUCTION.name].publish(String(data=summary.instruction))
         self.stage(Stage.SRP)
         self.pub[c.EPISODE.name].publish(json_string(begin_event(summary)))
@@ -186,16 +214,30 @@ class TaskSide:
         self.stage(Stage.IDLE)
         return state
 
-    def full_episode(self, episode_id: str, seconds: float = 1.0) -> None:
-        self.begin(episode_id)
-        self.spin_sim(seconds)
+    def full_episode(self, episode_id: str, target: str = "red_cube", srp: float = 1.0,
+                     pip: float = 1.0, after: float = 1.0, delta: float | None = None) -> None:
+        """SRP, PIP, SRP for these sim seconds each. With delta, the arm moves through SRP and
+        PIP (joints 1 and 4), the gripper closes in PIP and opens after it."""
+        self.begin(episode_id, EpisodeKind.FULL, target)
+        if delta is not None:
+            self.move_arm(delta, srp + pip)
+        self.spin_sim(srp)
         self.stage(Stage.PIP)
-        self.spin_sim(seconds)
+        if delta is not None:
+            self.gripper.publish(Float64(data=c.GRIPPER_CLOSED_WIDTH))
+        self.spin_sim(pip)
         self.stage(Stage.SRP)
-        self.spin_sim(seconds)
+        if delta is not None:
+            self.gripper.publish(Float64(data=c.GRIPPER_OPEN_WIDTH))
+        self.spin_sim(after)
         self.end(episode_id)
 
-
+    def srp_episode(self, episode_id: str, target: str, seconds: float, delta: float) -> None:
+        """SRP only: the arm moves, the gripper stays open."""
+        self.begin(episode_id, EpisodeKind.SRP, target)
+        self.move_arm(delta, seconds)
+        self.spin_sim(seconds)
+        self.end(episode_id)
 
 
 @pytest.fixture(scope="session")
@@ -205,7 +247,7 @@ def recorded_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     launcher = Launcher(record_graph(str(out)), log_dir=out.parent / "logs").start()
     probe = Probe(launcher.domain_id, name="fixture_probe")
     try:
-        TaskSide(probe).full_episode("ep_fixture", seconds=0.5)
+        TaskSide(probe).full_episode("ep_fixture", srp=0.5, pip=0.5, after=0.5)
     finally:
         probe.close()
         launcher.shutdown(grace=3.0)

@@ -46,7 +46,7 @@ def assert_contiguous(stamps: list[int], every_steps: int, topic: str) -> None:
 def test_bag_holds_every_message_of_every_stream_in_order(launch, probe_factory, tmp_path):
     graph = launch(record_graph(str(tmp_path / "bags")))
     task = TaskSide(probe_factory(graph.domain_id))
-    task.full_episode("ep_lossless", seconds=1.5)
+    task.full_episode("ep_lossless", srp=1.5, pip=1.5, after=1.5)
     bag = tmp_path / "bags" / "ep_lossless"
     report = verify_bag(bag)
     assert report.ok, report.problems
@@ -85,7 +85,7 @@ def test_sigkill_mid_episode_keeps_earlier_bags_and_marks_the_interrupted_one(
         replace(n, on_exit=OnExit.RESTART) if n.name == "recorder" else n for n in desc.nodes))
     graph = launch(desc)
     task = TaskSide(probe_factory(graph.domain_id))
-    task.full_episode("ep_1", seconds=0.5)
+    task.full_episode("ep_1", srp=0.5, pip=0.5, after=0.5)
     task.begin("ep_2")
     task.spin_sim(1.0)
     recorder = graph.processes["recorder"]
@@ -103,14 +103,14 @@ def test_sigkill_mid_episode_keeps_earlier_bags_and_marks_the_interrupted_one(
     assert not second.ok
     assert any("incomplete" in p for p in second.problems), second.problems
     # The restarted recorder records the next episode normally.
-    task.full_episode("ep_3", seconds=0.5)
+    task.full_episode("ep_3", srp=0.5, pip=0.5, after=0.5)
     assert verify_bag(bags / "ep_3").ok
 
 
 def test_refuses_to_overwrite_an_existing_bag(launch, probe_factory, tmp_path):
     graph = launch(record_graph(str(tmp_path / "bags")))
     task = TaskSide(probe_factory(graph.domain_id))
-    task.full_episode("ep_same", seconds=0.3)
+    task.full_episode("ep_same", srp=0.3, pip=0.3, after=0.3)
     mcap = tmp_path / "bags" / "ep_same" / "ep_same.mcap"
     digest = hashlib.sha256(mcap.read_bytes()).hexdigest()
     summary = EpisodeSummary("ep_same", EpisodeKind.FULL, 1, Split.TRAIN, "red_cube", "again")
