@@ -47,9 +47,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from ruckig import DurationDiscretization, InputParameter, Result, Ruckig, Trajectory
 
+from craft_ros import rotations
 from craft_ros.collision import CollisionChecker, Contact
 from craft_ros.errors import CraftError
-from craft_ros.geometry import Pose, matrix_to_quat, quat_to_matrix
+from craft_ros.geometry import Pose
 from craft_ros.kinematics import (
     A_MAX,
     DOF,
@@ -326,19 +327,6 @@ def solve_goal(target: Pose, seed: ArrayLike, checker: CollisionChecker,
 
 
 # --- Cartesian segments ---------------------------------------------------------------------
-def _slerp(q0: FloatArray, q1: FloatArray, s: FloatArray) -> FloatArray:
-    """Quaternions (x, y, z, w) along the shortest arc, (n, 4)."""
-    d = float(np.dot(q0, q1))
-    if d < 0:
-        q1, d = -q1, -d
-    if d > 0.9995:
-        out = q0 + s[:, None] * (q1 - q0)
-    else:
-        th = math.acos(d)
-        out = (np.sin((1 - s) * th)[:, None] * q0 + np.sin(s * th)[:, None] * q1) / math.sin(th)
-    return out / np.linalg.norm(out, axis=1, keepdims=True)
-
-
 def plan_cartesian(
     start: ArrayLike,
     target: Pose,
@@ -362,18 +350,17 @@ def plan_cartesian(
     t0 = fk(q0)
     t1 = target.matrix()
     p0, p1 = t0[:3, 3], t1[:3, 3]
-    r0, r1 = np.array(matrix_to_quat(t0[:3, :3])), np.array(target.orientation, dtype=float)
-    r1 /= np.linalg.norm(r1)
-    angle = 2 * math.acos(min(1.0, abs(float(np.dot(r0, r1)))))
+    r0, r1 = rotations.matrix_to_quat(t0[:3, :3]), np.asarray(target.orientation, np.float64)
+    angle = float(rotations.quat_angle(r0, r1))
     n = max(1, math.ceil(max(float(np.linalg.norm(p1 - p0)) / step, angle / angle_step)))
     s = np.linspace(0.0, 1.0, n + 1)
-    quats = _slerp(r0, r1, s)
+    frames = rotations.quat_to_matrix(rotations.quat_slerp(r0, r1, s))
     ik_opt = IKOptions(n_seeds=0, max_iterations=60)
     out = [q0]
     q = q0
     for k in range(1, n + 1):
         tk = np.eye(4)
-        tk[:3, :3] = quat_to_matrix(tuple(quats[k]))
+        tk[:3, :3] = frames[k]
         tk[:3, 3] = p0 + s[k] * (p1 - p0)
         try:
             qk = solve_ik(tk, q, rng, ik_opt)

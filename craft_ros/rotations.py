@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial.transform import Rotation
+from scipy.spatial.transform import Rotation, Slerp
 
 F64 = NDArray[np.float64]
 
@@ -110,3 +110,18 @@ def rotation_error(r_target: ArrayLike, r: ArrayLike) -> F64:
 def z_axes(q: ArrayLike) -> F64:
     """(..., 3) z axis (third column of R) of (..., 4) quaternions: a gripper's approach."""
     return quat_to_matrix(q)[..., :, 2]
+
+
+def quat_angle(a: ArrayLike, b: ArrayLike) -> F64:
+    """Angles (rad, in [0, pi]) of the rotations taking orientations a to b, (...)."""
+    p, q = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    p = p / np.linalg.norm(p, axis=-1, keepdims=True)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return 2.0 * np.arccos(np.clip(np.abs(np.einsum("...i,...i->...", p, q)), 0.0, 1.0))
+
+
+def quat_slerp(q0: ArrayLike, q1: ArrayLike, s: ArrayLike) -> F64:
+    """(n, 4) unit quaternions, w >= 0, along the shortest arc from q0 (s = 0) to q1 (s = 1)."""
+    key = Rotation.from_quat(np.stack([np.asarray(q0, np.float64), np.asarray(q1, np.float64)]))
+    return np.asarray(Slerp([0.0, 1.0], key)(np.asarray(s, np.float64)).as_quat(canonical=True),
+                      np.float64)

@@ -88,3 +88,14 @@ def test_bad_shapes_and_zero_quaternions_raise():
         rot.quat_to_matrix((0.0, 0.0, 1.0))
     with pytest.raises(ValueError, match=r"shape \(\.\.\., 3, 3\)"):
         rot.matrix_to_quat(np.eye(4))
+
+
+def test_slerp_runs_the_shortest_arc_at_constant_rate():
+    q0 = rot.rpy_to_quat((0.0, 0.0, 0.0))
+    q1 = -rot.rpy_to_quat((0.0, 0.0, 1.2))  # the same orientation as +q1: still the short way
+    s = np.linspace(0.0, 1.0, 7)
+    path = rot.quat_slerp(q0, q1, s)
+    np.testing.assert_allclose(rot.quat_to_rpy(path)[:, 2], 1.2 * s, atol=1e-12)
+    np.testing.assert_allclose(rot.quat_angle(q0, path), 1.2 * s, atol=1e-7)
+    assert rot.quat_angle(q0, q1) == pytest.approx(1.2)
+    assert rot.quat_angle(q1, -q1) == pytest.approx(0.0, abs=1e-7)
