@@ -1,21 +1,38 @@
-"""Approach poses for SRP-only episodes: near the detected target, facing it, reachable, free.
+"""Approach poses near a detected target: reachable, collision-free.
 
-The paper's real-robot recipe: sample an end-effector pose within 10 cm of the target position
-with the gripper oriented towards it; IK and the (depth) planning scene reject the rest.
+sample_label_approach (SRP-only episodes) draws g_app as the full-stage task does: the target's
+grasp labels projected at the detected position, times the paper's offset dT, through the same
+grasp_planning.grasp_approaches. The detector gives a centre but no orientation, so the object's
+yaw is drawn from the seeded generator, uniform like the scenes' yaws: the g_app distribution
+around the object's position is then the full-stage one.
+
+sample_approach is the paper's real-robot recipe (used for near-init evaluation): an
+end-effector pose within 10 cm of the target position with the gripper oriented towards it.
+IK and the planning scene reject the rest.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from craft_ros.codec import CodecError, Message
-from craft_ros.collision import CollisionChecker
+from craft_ros.collision import CollisionChecker, PlanningScene
 from craft_ros.errors import CraftError
 from craft_ros.geometry import Pose, matrix_to_quat
+from craft_ros.grasp_planning import (
+    OffsetRanges,
+    grasp_approaches,
+    grasp_contacts,
+    object_box,
+    resting_pose,
+)
+from craft_ros.grasps import Grasp
 from craft_ros.kinematics import IKError, IKOptions, solve_ik
 
 FloatArray = NDArray[np.float64]
@@ -23,6 +40,13 @@ FloatArray = NDArray[np.float64]
 
 class ApproachError(CraftError):
     """No reachable, collision-free approach pose was found."""
+
+
+class ApproachSource(StrEnum):
+    """How an approach pose is drawn."""
+
+    LABELS = "labels"  # g_app = g * dT of a grasp label, as in full-stage plans
+    AROUND = "around"  # within a distance of the target, facing it, random roll
 
 
 @dataclass(frozen=True)
@@ -51,6 +75,10 @@ class ApproachResult(Message):
     tries: int = 0
     target: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the detected target position
     detection_stamp_ns: int = 0
+    source: ApproachSource | None = None  # how the pose was drawn
+    label_index: int = -1  # LABELS: the grasp label whose g_app this is
+    object_yaw: float | None = None  # LABELS: the target's yaw assumed (drawn from the seed)
+    grasp: Pose | None = None  # LABELS: g of that label
 
     def __post_init__(self) -> None:
         if self.ok and (self.pose is None or len(self.q) != 7):
@@ -72,8 +100,11 @@ class ApproachPose:
 
     pose: Pose
     q: tuple[float, ...]
-    distance: float
+    distance: float  # m from the target position
     tries: int
+    label_index: int = -1  # the grasp label g_app was drawn from (-1: around the target)
+    object_yaw: float | None = None  # the yaw assumed for the target (labels only)
+    grasp: Pose | None = None  # g of that label (labels only)
 
 
 def facing(position: FloatArray, target: FloatArray, roll: float) -> Pose:
@@ -113,3 +144,46 @@ def sample_approach(target: ArrayLike, q_seed: ArrayLike, checker: CollisionChec
     raise ApproachError(f"no reachable, collision-free pose within "
                         f"{params.distance[1]:.2f} m of {np.round(t, 3).tolist()} "
                         f"in {params.max_tries} tries")
+
+
+def sample_label_approach(
+    labels: Sequence[Grasp],
+    target: str,
+    position: ArrayLike,
+    q_seed: ArrayLike,
+    scene: PlanningScene,
+    rng: np.random.Generator,
+    ranges: OffsetRanges | None = None,
+    yaw_tries: int = 3,
+    margin: float = 0.01,
+) -> ApproachPose:
+    """g_app of a label of `target` detected at `position` (its centre; no orientation).
+
+    For up to `yaw_tries` yaws drawn from rng: the object at rest there (resting_pose), its box
+    added to `scene` (the obstacles as observed), and grasp_approaches' first candidate: IK at
+    g with the hand and fingers allowed to touch the target, at g_app free (`margin`); dT from
+    `ranges` (default: the paper's, as in plan_grasp).
+    ApproachError with the counts of why candidates failed otherwise.
+    """
+    if not labels:
+        raise ApproachError(f"{target} has no grasp labels (run `craft annotate {target}`)")
+    t = np.asarray(position, dtype=np.float64).reshape(3)
+    counts: dict[str, int] = {}
+    tries = 0
+    for _ in range(yaw_tries):
+        yaw = float(rng.uniform(-math.pi, math.pi))
+        pose = resting_pose(target, float(t[0]), float(t[1]), yaw)
+        with_target = scene.with_box(object_box(target, pose, pad=0.005))
+        grasp_checker = CollisionChecker(with_target, margin=0.005, gripper_width=0.08,
+                                         allowed=grasp_contacts(target))
+        free_checker = CollisionChecker(with_target, margin=margin)
+        found = next(grasp_approaches(labels, pose, grasp_checker, free_checker, q_seed, rng,
+                                      ranges or OffsetRanges(), counts=counts), None)
+        tries += sum(v for k, v in counts.items() if k.startswith("no IK"))
+        if found is not None:
+            return ApproachPose(found.approach, found.q_approach,
+                                float(np.linalg.norm(np.array(found.approach.position) - t)),
+                                tries + 1, found.label_index, yaw, found.grasp)
+    why = ", ".join(f"{k}: {v}" for k, v in counts.items() if v)
+    raise ApproachError(f"no label of {target} at {np.round(t, 3).tolist()} gives a reachable, "
+                        f"collision-free g_app in {yaw_tries} yaws (last: {why or 'none'})")

@@ -6,6 +6,7 @@ along at least one axis.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -72,6 +73,14 @@ class CatalogObject:
             except KeyError:
                 raise ConfigError(f"{self.name}: no measured bounds for mesh {self.mesh}") from None
         return (-h[0], -h[1], -h[2]), h
+
+    @property
+    def rest_orientation(self) -> tuple[float, float, float, float]:
+        """Body orientation (x, y, z, w) of the object resting on the table, before its yaw:
+        capsules lie down (a quarter turn about x), everything else stands as modelled."""
+        if self.shape is Shape.CAPSULE:
+            return (math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5))
+        return (0.0, 0.0, 0.0, 1.0)
 
     @property
     def model_key(self) -> str:

@@ -9,9 +9,10 @@ about the approach (our z), its pitch and yaw about our x and y.
 
 from __future__ import annotations
 
+import itertools
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Iterator, Mapping, MutableMapping, Sequence
+from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
@@ -117,43 +118,61 @@ def _top_down(x: float, y: float, z: float, yaw: float) -> Pose:
     return Pose((x, y, z), matrix_to_quat(m))
 
 
-def plan_grasp(
+def resting_pose(name: str, x: float, y: float, yaw: float) -> Pose:
+    """Body pose of a catalog object resting on the table (z = 0) in its rest orientation,
+    turned by yaw, with the centre of its bounds at (x, y): how a detection (a centre, no
+    orientation) becomes an object pose."""
+    obj = get_object(name)
+    r = Pose(orientation=quat_from_euler(0.0, 0.0, yaw)) * Pose(orientation=obj.rest_orientation)
+    lo, hi = (np.asarray(b, dtype=np.float64) for b in obj.bounds())
+    corners = np.array(list(itertools.product(*zip(lo, hi, strict=True))))
+    m = r.matrix()[:3, :3]
+    world = corners @ m.T
+    centre = m @ ((lo + hi) / 2)
+    return Pose((x - float(centre[0]), y - float(centre[1]), -float(world[:, 2].min())),
+                r.orientation)
+
+
+@dataclass(frozen=True)
+class GraspApproach:
+    """A label's grasp g with a collision-free IK solution and its approach pose g_app = g dT."""
+
+    label_index: int
+    grasp: Pose  # g
+    offset: Pose  # dT
+    approach: Pose  # g_app
+    q_grasp: tuple[float, ...]
+    q_approach: tuple[float, ...]
+    grasp_matrix: FloatArray = field(repr=False, compare=False)  # g as projected (4, 4)
+
+
+def grasp_approaches(
     labels: Sequence[Grasp],
-    target: str,
-    object_poses: Mapping[str, Pose],
+    object_pose: Pose,
+    grasp_checker: CollisionChecker,
+    free_checker: CollisionChecker,
     q_start: ArrayLike,
     rng: np.random.Generator,
     ranges: OffsetRanges = OffsetRanges(),
     max_candidates: int = 150,
     max_approach_up: float = 0.2,
-    standoff: float = 0.12,
-    lift: float = 0.15,
-) -> GraspPlan:
-    """Sample a collision-free, reachable grasp of `target` and its approach pose.
-
-    Labels whose approach points up (z component > max_approach_up: from under the table) are
-    dropped; the rest are tried in random order: IK at g with the fingers allowed to touch the
-    target, IK at g_app and at the stand-off with nothing allowed, each checked with the
-    sphere model of the whole arm. Raises GraspPlanningError with the counts of each failure.
+    counts: MutableMapping[str, int] | None = None,
+) -> Iterator[GraspApproach]:
+    """The paper's g_app distribution: labels projected at object_pose, in random order (from
+    above first), each with IK at g (grasp_checker: the fingers may touch the target) and at
+    g_app = g * dT, dT drawn from `ranges` (free_checker). Yields every candidate that passes;
+    `counts` receives why the others failed. The one home of g_app sampling: full-stage plans
+    and SRP-only approach poses both draw from it.
     """
-    if target not in object_poses:
-        raise GraspPlanningError(f"target {target!r} is not in the scene")
-    if not labels:
-        raise GraspPlanningError(f"{target} has no grasp labels (run `craft annotate {target}`)")
-    scene = workspace_scene(object_poses)
-    # The labels already guarantee that the real gripper clears the real target; the box and
-    # sphere models are coarser, so the hand and fingers may touch the target's box at g.
-    grasp_checker = CollisionChecker(scene, margin=0.005, gripper_width=0.08,
-                                     allowed=grasp_contacts(target))
-    free_checker = CollisionChecker(scene, margin=0.01)
-    poses = world_grasps(labels, object_poses[target])
+    counts = counts if counts is not None else {}
+    poses = world_grasps(labels, object_pose)
     upward = poses[:, 2, 2] <= max_approach_up
     # The fingertips must stay above the table.
     tips_ok = poses[:, 2, 3] > 0.008
     candidates = np.flatnonzero(upward & tips_ok)
-    counts = {"pointing up": int((~upward).sum()), "below table": int((upward & ~tips_ok).sum()),
-              "no IK or collision at g": 0, "no IK or collision at g_app": 0,
-              "no IK or collision at stand-off": 0}
+    counts.update({"pointing up": int((~upward).sum()),
+                   "below table": int((upward & ~tips_ok).sum()),
+                   "no IK or collision at g": 0, "no IK or collision at g_app": 0})
     ik = IKOptions(n_seeds=6, max_iterations=80)
     # Try grasps from above first (within 60 deg of straight down), in random order: on a
     # table most side grasps of small objects put the hand into the table.
@@ -175,22 +194,60 @@ def plan_grasp(
         except IKError:
             counts["no IK or collision at g_app"] += 1
             continue
-        stand = g_app * Pose((0.0, 0.0, -standoff))
+        yield GraspApproach(int(idx), g, dt, g_app, tuple(float(v) for v in qg),
+                            tuple(float(v) for v in qa), poses[idx])
+
+
+def plan_grasp(
+    labels: Sequence[Grasp],
+    target: str,
+    object_poses: Mapping[str, Pose],
+    q_start: ArrayLike,
+    rng: np.random.Generator,
+    ranges: OffsetRanges = OffsetRanges(),
+    max_candidates: int = 150,
+    max_approach_up: float = 0.2,
+    standoff: float = 0.12,
+    lift: float = 0.15,
+) -> GraspPlan:
+    """Sample a collision-free, reachable grasp of `target` and its approach pose.
+
+    grasp_approaches (labels pointing up, from under the table, dropped; IK at g with the
+    fingers allowed to touch the target, IK at g_app with nothing allowed), then IK at the
+    stand-off with nothing allowed, each checked with the sphere model of the whole arm.
+    Raises GraspPlanningError with the counts of each failure.
+    """
+    if target not in object_poses:
+        raise GraspPlanningError(f"target {target!r} is not in the scene")
+    if not labels:
+        raise GraspPlanningError(f"{target} has no grasp labels (run `craft annotate {target}`)")
+    scene = workspace_scene(object_poses)
+    # The labels already guarantee that the real gripper clears the real target; the box and
+    # sphere models are coarser, so the hand and fingers may touch the target's box at g.
+    grasp_checker = CollisionChecker(scene, margin=0.005, gripper_width=0.08,
+                                     allowed=grasp_contacts(target))
+    free_checker = CollisionChecker(scene, margin=0.01)
+    counts: dict[str, int] = {}
+    ik = IKOptions(n_seeds=6, max_iterations=80)
+    for ga in grasp_approaches(labels, object_poses[target], grasp_checker, free_checker,
+                               q_start, rng, ranges, max_candidates, max_approach_up, counts):
+        stand = ga.approach * Pose((0.0, 0.0, -standoff))
         try:
-            qs = solve_ik(stand, qa, rng, ik, accept=free_checker.is_valid)
+            qs = solve_ik(stand, np.array(ga.q_approach), rng, ik, accept=free_checker.is_valid)
         except IKError:
-            counts["no IK or collision at stand-off"] += 1
+            counts["no IK or collision at stand-off"] = \
+                counts.get("no IK or collision at stand-off", 0) + 1
             continue
-        gm = poses[idx]
+        gm = ga.grasp_matrix
         yaw = math.atan2(gm[1, 1], gm[0, 1])  # keep the closing axis' heading over the tray
         tx, ty = TRAY.centre
         above = _top_down(tx, ty, TRAY.wall_height + 0.20, yaw)
         return GraspPlan(
-            target=target, label_index=int(idx), grasp=g, offset=dt, approach=g_app,
-            standoff=stand, lift=_lifted(g, lift), above_tray=above,
-            release=_lifted(above, -0.08), q_grasp=tuple(float(v) for v in qg),
-            q_approach=tuple(float(v) for v in qa), q_standoff=tuple(float(v) for v in qs),
-            width=labels[int(idx)].width)
+            target=target, label_index=ga.label_index, grasp=ga.grasp, offset=ga.offset,
+            approach=ga.approach, standoff=stand, lift=_lifted(ga.grasp, lift),
+            above_tray=above, release=_lifted(above, -0.08), q_grasp=ga.q_grasp,
+            q_approach=ga.q_approach, q_standoff=tuple(float(v) for v in qs),
+            width=labels[ga.label_index].width)
     tried = ", ".join(f"{k}: {v}" for k, v in counts.items() if v)
     raise GraspPlanningError(
         f"no feasible grasp of {target} among {len(labels)} labels ({tried or 'none tried'})")

@@ -60,7 +60,9 @@ def collect_srp_graph(out_dir: str = "bags", **task: object) -> LaunchDescriptio
         *sim_graph().nodes,
         NodeSpec("nodes.recorder_node", "recorder", parameters={"out_dir": out_dir}),
         NodeSpec("nodes.detector_node", "detector"),
-        NodeSpec("nodes.approach_sampler_node", "approach_sampler", parameters={"seed": seed}),
+        NodeSpec("nodes.approach_sampler_node", "approach_sampler",
+                 parameters={"seed": seed, **({"grasp_cache": task["grasp_cache"]}
+                                              if "grasp_cache" in task else {})}),
         NodeSpec("nodes.planner_node", "planner",
                  parameters={"seed": seed, "scene_source": "depth"}),
         NodeSpec("nodes.task_manager_node", "task_manager",

@@ -1,9 +1,12 @@
-"""approach-pose sampler node: an end-effector pose within 10 cm of the detected target.
+"""approach-pose sampler node: the SRP-only episode's goal, drawn like the full-stage g_app.
 
 On /craft/approach/request it takes the latest confident detection newer than the request's
-after_ns, samples a pose facing the target that has a collision-free IK solution against the
-depth planning scene (seeded, so the same seed gives the same poses), and answers on
-/craft/approach/result. It reads no ground truth.
+after_ns and samples an approach pose with a collision-free IK solution against the depth
+planning scene (seeded, so the same seed gives the same poses): by default (source "labels")
+g_app = g * dT of one of the target's grasp labels projected at the detected position, with a
+yaw drawn from the seed (craft_ros.approach.sample_label_approach); with source "around", a
+pose within max_distance of the target facing it. It answers on /craft/approach/result and
+reads no ground truth.
 """
 
 from __future__ import annotations
@@ -17,12 +20,18 @@ import numpy as np
 from craft_ros.approach import (
     ApproachError,
     ApproachParams,
+    ApproachPose,
     ApproachRequest,
     ApproachResult,
+    ApproachSource,
     sample_approach,
+    sample_label_approach,
 )
+from craft_ros.catalog import get_object
 from craft_ros.collision import CollisionChecker
 from craft_ros.errors import ConfigError, CraftError
+from craft_ros.grasp_cache import GraspCache
+from craft_ros.grasps import AnnotationParams, Grasp
 from craft_ros.perception import DetectionReport
 from msgs_py import contract as c
 from nodes.arm import ArmInterface
@@ -43,10 +52,15 @@ class SamplerConfig:
     """Parameters of the approach-pose sampler node."""
 
     seed: int = param(0, "sampling seed of requests that bring none", lo=0, live=True)
-    max_distance: float = param(0.10, "farthest approach pose from the target centre (m)",
-                                lo=0.0, hi=0.10, live=True)
-    min_distance: float = param(0.05, "nearest approach pose from the target centre (m)",
-                                lo=0.0, hi=0.10, live=True)
+    source: ApproachSource = param(
+        ApproachSource.LABELS, "labels: g_app of a grasp label times the paper's dT (as in "
+        "full-stage plans); around: within max_distance of the target, facing it", live=True)
+    grasp_cache: str = param("bags/grasp_cache", "directory of the grasp labels "
+                             "(`craft annotate` fills it)")
+    max_distance: float = param(0.10, "source around: farthest approach pose from the target "
+                                "centre (m)", lo=0.0, hi=0.10, live=True)
+    min_distance: float = param(0.05, "source around: nearest approach pose from the target "
+                                "centre (m)", lo=0.0, hi=0.10, live=True)
     margin: float = param(0.01, "collision margin of the approach pose (m)", lo=0.0, live=True)
     detection_timeout_s: float = param(10.0, "wall seconds to wait for a detection", lo=0.0,
                                        live=True)
@@ -69,6 +83,18 @@ class ApproachSamplerNode(LoopNode):
         message_subscription(self, c.DETECTION, DetectionReport, self.reports.append)
         message_subscription(self, c.APPROACH_REQUEST, ApproachRequest, self.requests.append)
         self.pub_result = publisher(self, c.APPROACH_RESULT)
+        self.cache = GraspCache(self.config.grasp_cache)
+        self.labels: dict[str, tuple[Grasp, ...]] = {}
+
+    def labels_of(self, target: str) -> tuple[Grasp, ...]:
+        """Grasp labels of a catalog object from the cache; CraftError if there are none."""
+        if target not in self.labels:
+            result = self.cache.load(get_object(target), AnnotationParams())
+            if result is None:
+                raise ConfigError(f"no grasp labels for {target} in {self.cache.directory} "
+                                  f"(run `craft annotate {target}`)")
+            self.labels[target] = result.grasps
+        return self.labels[target]
 
     def answer(self, result: ApproachResult) -> None:
         """Publish a result."""
@@ -97,18 +123,32 @@ class ApproachSamplerNode(LoopNode):
         self.depth.target = report
         self.arm.wait_ready()
         self.spin_until(self.depth.ready, 10.0, "a depth frame")
-        checker = CollisionChecker(self.depth.scene(), margin=self.config.margin)
         rng = np.random.default_rng([self.config.seed if req.seed is None else req.seed, 11])
-        params = ApproachParams(distance=(self.config.min_distance, self.config.max_distance))
         try:
-            ap = sample_approach(report.position, self.arm.current(), checker, rng, params)
+            ap = self.sample(report, rng)
         except ApproachError as e:
             self.answer(ApproachResult(req.request_id, False, reason=str(e)))
             return
+        source = self.config.source
         self.answer(ApproachResult(req.request_id, True, pose=ap.pose,
                                    q=tuple(float(v) for v in ap.q), distance=float(ap.distance),
                                    tries=ap.tries, target=report.position,
-                                   detection_stamp_ns=report.stamp_ns))
+                                   detection_stamp_ns=report.stamp_ns, source=source,
+                                   label_index=ap.label_index, object_yaw=ap.object_yaw,
+                                   grasp=ap.grasp))
+
+    def sample(self, report: DetectionReport, rng: np.random.Generator) -> ApproachPose:
+        """An approach pose for a detection, the configured way."""
+        scene = self.depth.scene()
+        if self.config.source is ApproachSource.LABELS:
+            if not report.target:
+                raise ApproachError("the detection names no target object")
+            return sample_label_approach(self.labels_of(report.target), report.target,
+                                         report.position, self.arm.current(), scene, rng,
+                                         margin=self.config.margin)
+        checker = CollisionChecker(scene, margin=self.config.margin)
+        params = ApproachParams(distance=(self.config.min_distance, self.config.max_distance))
+        return sample_approach(report.position, self.arm.current(), checker, rng, params)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import os
 from typing import NamedTuple
 
@@ -50,8 +49,7 @@ def create_object_shape(client: BulletClient, obj: CatalogObject,
         col = c.createCollisionShape(pb.GEOM_CAPSULE, radius=sx, height=sy)
         if visual:
             vis = c.createVisualShape(pb.GEOM_CAPSULE, radius=sx, length=sy, rgbaColor=obj.rgba)
-        x, y, z, w = c.getQuaternionFromEuler((math.pi / 2, 0, 0))  # lying down
-        base_orn = (x, y, z, w)
+        base_orn = obj.rest_orientation  # lying down
     else:
         path = os.path.join(pybullet_data.getDataPath(), obj.mesh)
         col = c.createCollisionShape(pb.GEOM_MESH, fileName=path, meshScale=obj.size)
