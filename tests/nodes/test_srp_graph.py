@@ -57,18 +57,27 @@ def test_no_node_but_the_sim_reads_ground_truth(launch, probe_factory, tmp_path)
         assert not truth, f"{name} subscribes to ground truth {truth}"
 
 
+CRAFT = [sys.executable, "-c", "from craft_cli.main import main; main()"]
+
+
 @pytest.fixture(scope="module")
 def srp_bag(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("srp") / "bags"
+    """One SRP-only episode of the yellow can; its approach pose comes from the can's labels."""
+    root = tmp_path_factory.mktemp("srp")
+    cache, out = root / "grasp_cache", root / "bags"
+    annotated = subprocess.run([*CRAFT, "annotate", "yellow_can", "--cache", str(cache)],
+                               capture_output=True, text=True, timeout=300)
+    assert annotated.returncode == 0, annotated.stderr[-3000:]
     result = subprocess.run(
-        [sys.executable, "-c", "from craft_cli.main import main; main()", "collect", "--mode",
-         "srp", "--episodes", "1", "--seed", "5", "--out", str(out)],
-        capture_output=True, text=True, timeout=300)
+        [*CRAFT, "collect", "--mode", "srp", "--episodes", "1", "--seed", "5", "--out", str(out),
+         "--objects", "yellow_can", "--grasp-cache", str(cache)],
+        capture_output=True, text=True, timeout=400)
     assert result.returncode == 0, result.stderr[-3000:]
     (bag,) = [p for p in out.iterdir() if (p / "craft_episode.json").exists()]
     return bag
 
 
+@pytest.mark.timeout(900)  # pays for the srp_bag collection
 def test_srp_bag_holds_srp_only_and_the_full_stage_topics(srp_bag, recorded_bag):
     report = verify_bag(srp_bag)
     assert report.ok, report.problems
@@ -76,7 +85,8 @@ def test_srp_bag_holds_srp_only_and_the_full_stage_topics(srp_bag, recorded_bag)
     assert [seg.stage for seg in s.segments] == [Stage.SRP]
     assert s.success is True, s.info
     assert s.info["reach_error_m"] <= 0.01
-    assert s.info["approach_distance"] <= 0.10
+    # g_app of a label: the grasp near the can, up to 15 cm back and 5 cm aside (paper's dT)
+    assert 0.0 < s.info["approach_distance"] <= 0.25
     srp_topics = {t.name for t in bag_info(srp_bag).topics}
     full_topics = {t.name for t in bag_info(recorded_bag).topics}
     assert srp_topics == full_topics
