@@ -146,6 +146,21 @@ def sample_approach(target: ArrayLike, q_seed: ArrayLike, checker: CollisionChec
                         f"in {params.max_tries} tries")
 
 
+def _without_target_voxels(scene: PlanningScene, target: str, centre: FloatArray,
+                           pad: float) -> PlanningScene:
+    """scene without the voxels in the vertical column the resting target fills at any yaw."""
+    if scene.voxels is None or len(scene.voxels) == 0:
+        return scene
+    box = object_box(target, resting_pose(target, float(centre[0]), float(centre[1]), 0.0))
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    world = (corners * np.array(box.half_extents)) @ box.pose.matrix()[:3, :3].T
+    radius = float(np.max(np.linalg.norm(world[:, :2], axis=1))) + pad
+    top = float(box.pose.position[2] + world[:, 2].max()) + pad
+    v = scene.voxels
+    keep = (np.linalg.norm(v[:, :2] - centre[:2], axis=1) > radius) | (v[:, 2] > top)
+    return PlanningScene(scene.boxes, v[keep], scene.voxel_size, scene.table_height)
+
+
 def sample_label_approach(
     labels: Sequence[Grasp],
     target: str,
@@ -156,18 +171,22 @@ def sample_label_approach(
     ranges: OffsetRanges | None = None,
     yaw_tries: int = 3,
     margin: float = 0.01,
+    clear_pad: float = 0.015,
 ) -> ApproachPose:
     """g_app of a label of `target` detected at `position` (its centre; no orientation).
 
-    For up to `yaw_tries` yaws drawn from rng: the object at rest there (resting_pose), its box
-    added to `scene` (the obstacles as observed), and grasp_approaches' first candidate: IK at
-    g with the hand and fingers allowed to touch the target, at g_app free (`margin`); dT from
-    `ranges` (default: the paper's, as in plan_grasp).
+    The voxels of `scene` (the obstacles as observed) in the column the target can occupy at
+    any yaw (plus `clear_pad`) are dropped; then for up to `yaw_tries` yaws drawn from rng: the
+    object at rest there (resting_pose), its box added to the scene, and grasp_approaches'
+    first candidate: IK at g with the hand and fingers allowed to touch the target, at g_app
+    free (`margin`); dT from `ranges` (default: the paper's, as in plan_grasp).
     ApproachError with the counts of why candidates failed otherwise.
     """
     if not labels:
         raise ApproachError(f"{target} has no grasp labels (run `craft annotate {target}`)")
     t = np.asarray(position, dtype=np.float64).reshape(3)
+    # The target's own voxels (any yaw) give way to its box at the assumed yaw.
+    scene = _without_target_voxels(scene, target, t, clear_pad)
     counts: dict[str, int] = {}
     tries = 0
     for _ in range(yaw_tries):

@@ -162,3 +162,19 @@ def test_no_label_approach_raises_with_counts(can_labels):
     with pytest.raises(ApproachError, match="has no grasp labels"):
         sample_label_approach((), "yellow_can", CAN_AT, HOME_Q, workspace_scene({}),
                               np.random.default_rng(0))
+
+
+def test_the_targets_own_voxels_give_way_to_its_box(can_labels):
+    """From depth the can is voxels, not a box: they must not block its grasps."""
+    g = np.arange(-0.035, 0.0351, 0.01)
+    xs, ys, zs = np.meshgrid(g, g, np.arange(0.005, 0.075, 0.01), indexing="ij")
+    cube = np.stack([xs.ravel(), ys.ravel(), zs.ravel()], axis=1)
+    can = cube[np.linalg.norm(cube[:, :2], axis=1) <= 0.028] + [CAN_AT[0], CAN_AT[1], 0.0]
+    wall = cube + np.array([CAN_AT[0] + 0.2, CAN_AT[1], 0.0])  # another object, 20 cm away
+    scene = PlanningScene(workspace_scene({}).boxes, voxels=np.vstack([can, wall]),
+                          voxel_size=0.01)
+    ap = sample_label_approach(can_labels, "yellow_can", CAN_AT, HOME_Q, scene,
+                               np.random.default_rng(1))
+    assert ap.tries <= 20
+    kept = CollisionChecker(PlanningScene(voxels=wall, voxel_size=0.01), margin=0.01)
+    assert kept.is_valid(np.array(ap.q))
