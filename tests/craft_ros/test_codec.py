@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from craft_ros.approach import ApproachRequest, ApproachResult
+from craft_ros.approach import ApproachRequest, ApproachResult, ApproachSource
 from craft_ros.codec import CodecError, Message
 from craft_ros.episode import (
     EpisodeEvent,
@@ -44,7 +44,9 @@ EXAMPLES: dict[str, Message] = {
     c.GRASP_STATUS.name: GraspStatus("tm-2", MotionState.SUCCEEDED, True, 0.03),
     c.APPROACH_REQUEST.name: ApproachRequest("tm-3", 5, 82),
     c.APPROACH_RESULT.name: ApproachResult("tm-3", True, pose=POSE, q=(0.1,) * 7,
-                                           distance=0.07, tries=3, target=(0.5, 0.0, 0.02)),
+                                           distance=0.07, tries=3, target=(0.5, 0.0, 0.02),
+                                           source=ApproachSource.LABELS, label_index=12,
+                                           object_yaw=-0.4, grasp=POSE),
     c.RECORDER_STATUS.name: RecorderStatus(RecorderState.RECORDING, "ep_train_000082.a1",
                                            "/tmp/x"),
     c.DETECTION.name: DetectionReport(5, "red_cube", True, (0.1, 0.2, 0.03), 0.9, (1, 2, 3, 4)),
