@@ -116,7 +116,7 @@ def scan_bags(config: CollectConfig) -> BagState:
     done: set[int] = set()
     for bag in list_bags(out):
         with contextlib.suppress(OSError):  # a full disk: left RECORDING, still not done
-            mark_interrupted(bag, "collection interrupted")
+            mark_interrupted(bag, "recorder died while writing")
         try:
             s = read_sidecar(bag)
         except BagError:
@@ -287,9 +287,10 @@ class Collection:
         self._in_a_row[w] += 1
         self.restarts.append(Restart(w, failure.node, failure.code, failure.last_line))
         if self._in_a_row[w] > self.max_restarts:
+            last = f": {failure.last_line}" if failure.last_line else ""
             raise CollectError(f"node {failure.node} of worker {w} died "
                                f"{self._in_a_row[w]} time(s) in a row without a finished "
-                               f"episode (last: exit {failure.code}, {failure.last_line!r})")
+                               f"episode (last exit {failure.code}{last})")
         if done >= self.targets[w]:
             return None
         say(sys.stderr, f"\nnode {failure.node} of worker {w} died (exit {failure.code}); its "
@@ -377,6 +378,7 @@ def _collect(config: CollectConfig, echo: TextIO, max_restarts: int) -> dict[str
     out = config.out
     if config.resume:
         remove_stale_temporaries(out)
+    earlier = _earlier_restarts(out) if config.resume else []
     bags = scan_bags(config)
     collection = Collection(config, bags, max_restarts)
     if collection.n_workers and config.mode is EpisodeKind.FULL:
@@ -392,7 +394,8 @@ def _collect(config: CollectConfig, echo: TextIO, max_restarts: int) -> dict[str
     except CollectError as e:
         stopped = str(e)
     scan_bags(config)  # bags of nodes that died are marked before they are summarised
-    summary = summarize(out, config, time.monotonic() - t0, exits, collection.restarts, stopped)
+    summary = summarize(out, config, time.monotonic() - t0, exits,
+                        earlier + collection.restarts, stopped)
     try:
         write_json_atomic(out / "summary.json", summary)
     except OSError as e:
@@ -402,6 +405,16 @@ def _collect(config: CollectConfig, echo: TextIO, max_restarts: int) -> dict[str
     if stopped:
         raise CollectError(f"{stopped}; {_kept(config, stopped)}")
     return summary
+
+
+def _earlier_restarts(out: Path) -> list[Restart]:
+    """Restarts of the runs this one resumes (from their summary.json)."""
+    try:
+        rows = json.loads((out / "summary.json").read_text()).get("restarts", [])
+        return [Restart(int(r["worker"]), str(r["node"]), int(r["code"]), str(r["last_line"]))
+                for r in rows]
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return []
 
 
 def _kept(config: CollectConfig, reason: str) -> str:

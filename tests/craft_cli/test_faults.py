@@ -201,6 +201,7 @@ def test_sigkill_of_the_recorder_and_of_the_sim_restarts_the_graph(tmp_path):
     assert again.proc.returncode == 0, again.err()
     assert "1 done already" in again.err()
     assert_n_complete_verified(out, 1)
+    assert summary(out)["totals"]["restarts"] == 2  # the whole collection's, across runs
 
 
 @pytest.mark.timeout(600)
