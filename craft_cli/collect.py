@@ -22,6 +22,7 @@ from typing import Any, Protocol, TextIO
 from craft_ros.atomic import stale_temporaries, write_json_atomic
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import INDEX, list_bags, mark_interrupted, read_sidecar
+from craft_ros.bags.writer import Compression
 from craft_ros.catalog import ObjectSet, objects_in, resolve_objects
 from craft_ros.episode import BagStatus
 from craft_ros.errors import ConfigError, CraftError
@@ -55,6 +56,7 @@ class CollectConfig:
     grasp_cache: Path = Path("bags/grasp_cache")
     resume: bool = False
     cameras: bool = True
+    compression: Compression = Compression.ZSTD  # the recorder's chunk compression
 
     def __post_init__(self) -> None:
         if self.episodes < 1:
@@ -96,7 +98,8 @@ def worker_graph(config: CollectConfig, w: int, episodes: int,
     if config.objects:
         pool = {o.name for o in objects_in(ObjectSet.SEEN)} | set(config.objects)
         sim |= {"targets": list(config.objects), "objects": sorted(pool)}
-    return desc.with_overrides("sim", **sim)
+    return desc.with_overrides("sim", **sim).with_overrides(
+        "recorder", compression=config.compression.value)
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""recorder node: one rosbag2/MCAP bag per episode, serialized CDR straight to disk.
+"""recorder node: one rosbag2/MCAP bag per episode, serialized CDR in compressed chunks.
 
 Episodes open and close on /craft/episode events. Every message is stamped with the sim time
 at which it arrived (never wall clock). The latest message of each latched topic (instruction,
@@ -13,7 +13,6 @@ import os
 import socket
 import sys
 from dataclasses import dataclass
-from enum import StrEnum
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -25,7 +24,7 @@ from std_msgs.msg import String
 
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import list_bags, mark_interrupted
-from craft_ros.bags.writer import EpisodeBagWriter
+from craft_ros.bags.writer import Compression, EpisodeBagWriter
 from craft_ros.codec import CodecError
 from craft_ros.episode import (
     BagStatus,
@@ -41,14 +40,14 @@ from craft_ros.errors import ConfigError
 from craft_ros.types import Stage
 from msgs_py import contract as c
 from msgs_py.messages import msg_class, to_time
-from nodes.common import declare_config, main_for, publish_message, publisher, qos_profile
-
-
-class Compression(StrEnum):
-    """Bag compression."""
-
-    NONE = "none"
-    ZSTD = "zstd"
+from nodes.common import (
+    declare_config,
+    main_for,
+    param,
+    publish_message,
+    publisher,
+    qos_profile,
+)
 
 
 @dataclass(frozen=True)
@@ -57,7 +56,7 @@ class RecorderConfig:
 
     out_dir: str = "bags"
     topics: tuple[str, ...] = ()  # empty = every recorded contract topic
-    compression: Compression = Compression.NONE
+    compression: Compression = param(Compression.ZSTD, "MCAP chunk compression of each bag")
     progress_period_s: float = 0.02
 
     def __post_init__(self) -> None:
@@ -189,7 +188,7 @@ class RecorderNode(Node):
         try:
             self.writer = EpisodeBagWriter(
                 path, summary, [(t.name, t.type, t.qos) for t in self.topics],
-                compress=self.config.compression is Compression.ZSTD)
+                compression=self.config.compression)
         except BagError as e:
             self.get_logger().error(str(e))
             self.publish_status("error", episode_id=summary.episode_id, reason=str(e))

@@ -1,4 +1,5 @@
-"""`craft bench record`: what the recorder sustains without loss, against the raw-writer bound."""
+"""`craft bench record`: what the recorder sustains without loss, against the raw-writer bound,
+and what each chunk compression costs (bytes per sim second, recorder CPU) side by side."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import String
 
 from craft_ros.bags.reader import bag_info, cdr_stamp_ns, iter_raw, verify_bag
-from craft_ros.bags.writer import EpisodeBagWriter
+from craft_ros.bags.writer import Compression, EpisodeBagWriter
 from craft_ros.episode import EpisodeSummary, begin_event, end_event
 from craft_ros.errors import CraftError
 from craft_ros.types import EpisodeKind, Split, Stage
@@ -106,15 +107,16 @@ def _losses(bag: Path) -> dict[str, int]:
     return out
 
 
-def _raw_writer_bound(bag: Path, scratch: Path) -> dict[str, float]:
-    """The same messages written by the bag library in one process, nothing else running."""
+def _raw_writer_bound(bag: Path, scratch: Path, compression: Compression) -> dict[str, float]:
+    """The same messages written by the bag writer in one process, nothing else running."""
     messages = list(iter_raw(bag))
     info = bag_info(bag)
     topics = [(t.name, t.type, c.TOPICS_BY_NAME[t.name].qos if t.name in c.TOPICS_BY_NAME
                else c.SENSOR_QOS) for t in info.topics]
     assert info.summary is not None
     t0 = time.perf_counter()
-    writer = EpisodeBagWriter(scratch / "bound", info.summary, topics)
+    writer = EpisodeBagWriter(scratch / f"bound_{compression.value}", info.summary, topics,
+                              compression=compression)
     for m in messages:
         writer.write(m.topic, m.log_ns, m.data)
     writer.close(info.summary)
@@ -123,12 +125,14 @@ def _raw_writer_bound(bag: Path, scratch: Path) -> dict[str, float]:
     return {"messages_per_s": len(messages) / wall, "mb_per_s": total / 1e6 / wall}
 
 
-def bench_record(sim_seconds: float = 10.0, cameras: bool = True) -> dict[str, Any]:
+def bench_record(sim_seconds: float = 10.0, cameras: bool = True,
+                 compression: Compression = Compression.ZSTD) -> dict[str, Any]:
     """Record one episode with the sim at full speed; loss, rates, CPU, bytes, bound."""
     scratch = Path(tempfile.mkdtemp(prefix="craft-bench-record-"))
     try:
         desc = record_graph(str(scratch / "bags")).with_overrides(
-            "sim", cameras_enabled=cameras, real_time_factor=0.0)
+            "sim", cameras_enabled=cameras, real_time_factor=0.0).with_overrides(
+            "recorder", compression=compression.value)
         launcher = Launcher(desc, log_dir=scratch / "logs").start()
         client = _TaskClient(launcher.domain_id)
         try:
@@ -146,10 +150,12 @@ def bench_record(sim_seconds: float = 10.0, cameras: bool = True) -> dict[str, A
         n = sum(t.count for t in info.topics)
         payload = sum(len(m.data) for m in iter_raw(bag))
         losses = _losses(bag)
-        bound = _raw_writer_bound(bag, scratch)
+        bound = _raw_writer_bound(bag, scratch, compression)
         mb_s = payload / 1e6 / wall
         return {
             "benchmark": "record",
+            "compression": compression.value,
+            "chunk_compression_seen": info.compression,
             "cameras": cameras,
             "sim_seconds": sim_seconds,
             "wall_seconds": wall,
@@ -161,7 +167,9 @@ def bench_record(sim_seconds: float = 10.0, cameras: bool = True) -> dict[str, A
             "messages_per_s": n / wall,
             "mb_per_s": mb_s,
             "recorder_cpu_share": cpu / wall,
+            "recorder_cpu_s_per_sim_s": cpu / sim_seconds,
             "bytes_per_episode": info.size_bytes,
+            "payload_bytes": payload,
             "bytes_per_sim_second": info.size_bytes / sim_seconds,
             "raw_writer_bound": bound,
             "ratio_mb_per_s_to_bound": mb_s / bound["mb_per_s"],
@@ -170,3 +178,30 @@ def bench_record(sim_seconds: float = 10.0, cameras: bool = True) -> dict[str, A
         }
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
+
+
+def bench_record_modes(modes: tuple[Compression, ...], sim_seconds: float = 10.0,
+                       cameras: bool = True) -> dict[str, Any]:
+    """bench_record once per compression mode in one run, and each against the first
+    (uncompressed, when "none" is among the modes): size ratio and CPU difference."""
+    runs = {m.value: bench_record(sim_seconds, cameras, m) for m in modes}
+    ref_name = Compression.NONE.value if Compression.NONE.value in runs else modes[0].value
+    ref = runs[ref_name]
+    table = {}
+    for name, r in runs.items():
+        table[name] = {
+            "bytes_per_sim_second": round(r["bytes_per_sim_second"]),
+            "recorder_cpu_share": round(r["recorder_cpu_share"], 4),
+            "recorder_cpu_s_per_sim_s": round(r["recorder_cpu_s_per_sim_s"], 4),
+            "realtime_factor": round(r["realtime_factor"], 3),
+            "smaller_than_" + ref_name: round(ref["bytes_per_sim_second"]
+                                              / r["bytes_per_sim_second"], 2),
+            "cpu_pp_vs_" + ref_name: round(100 * (r["recorder_cpu_share"]
+                                                  - ref["recorder_cpu_share"]), 2),
+            "messages_lost": r["messages_lost"],
+            "bag_verifies": r["bag_verifies"],
+            "raw_writer_mb_per_s": round(r["raw_writer_bound"]["mb_per_s"], 1),
+        }
+    return {"benchmark": "record_modes", "reference": ref_name, "cameras": cameras,
+            "sim_seconds": sim_seconds, "table": table, "runs": runs,
+            "goal": {"smaller_at_least": 3.0, "cpu_pp_at_most": 5.0}}

@@ -22,6 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--seconds", type=float, default=10.0, help="sim seconds of the episode")
     r.add_argument("--no-cameras", action="store_true",
                    help="cameras off: the sim runs ~15x real time, stressing message rate")
+    r.add_argument("--compression", default="none,lz4,zstd", metavar="LIST",
+                   help="comma-separated chunk compressions to compare in one run "
+                        "(default none,lz4,zstd)")
     r.add_argument("--out", type=Path, default=Path("bags/bench"), help="directory for JSON")
     r.set_defaults(func=run_record)
     col = bsub.add_parser("collect", help="episodes per wall-minute and the wall-time split")
@@ -65,10 +68,20 @@ def run_sim(args: argparse.Namespace) -> int:
 
 def run_record(args: argparse.Namespace) -> int:
     """Run the recorder benchmark."""
-    from craft_cli.benchmarks.record import bench_record
+    from craft_cli.benchmarks.record import bench_record_modes
+    from craft_ros.bags.writer import Compression
+    from craft_ros.errors import ConfigError
 
+    names = [m.strip() for m in args.compression.split(",") if m.strip()]
+    allowed = [m.value for m in Compression]
+    bad = [m for m in names if m not in allowed]
+    if bad or not names:
+        raise ConfigError(f"--compression: {', '.join(bad) or 'empty'}; choose from "
+                          f"{', '.join(allowed)}")
+    modes = tuple(Compression(m) for m in dict.fromkeys(names))
     name = "record_nocam" if args.no_cameras else "record"
-    write_result(args.out, name, bench_record(args.seconds, cameras=not args.no_cameras))
+    write_result(args.out, name, bench_record_modes(modes, args.seconds,
+                                                    cameras=not args.no_cameras))
     return 0
 
 

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from craft_cli.collect import COLLECT_MODES
+from craft_ros.bags.writer import Compression
 from craft_ros.grasp_planning import Approach
 from craft_ros.types import EpisodeKind, Split
 
@@ -31,6 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-restarts", type=int, default=3, metavar="K",
                    help="graph restarts in a row after a node dies before giving up "
                         "(default 3)")
+    p.add_argument("--compression", choices=[m.value for m in Compression], default="zstd",
+                   help="MCAP chunk compression of the bags (default zstd)")
     p.set_defaults(func=run)
 
 
@@ -47,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
         split=Split(args.split),
         objects=tuple(o.strip() for o in args.objects.split(",") if o.strip()),
         workers=args.workers, approach=Approach(args.approach), grasp_cache=args.grasp_cache,
-        resume=args.resume)
+        resume=args.resume, compression=Compression(args.compression))
     summary = collect(config, max_restarts=args.max_restarts)
     t = summary["totals"]
     rate = "-" if t["success_rate"] is None else f"{100 * t['success_rate']:.0f}%"

@@ -1,4 +1,9 @@
-"""Read episode bags back with rosbags (an independent reader): info and verification."""
+"""Read episode bags back with rosbags (an independent reader): info and verification.
+
+Bags may be uncompressed or chunk-compressed (zstd, lz4) MCAP; rosbags reads all of them. The
+`mcap` package's sequential reader measures what is left of an interrupted bag, whose file
+has no footer or index (`readable_extent`).
+"""
 
 from __future__ import annotations
 
@@ -11,6 +16,10 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+import zstandard
+from mcap.exceptions import McapError
+from mcap.records import Chunk, Message
+from mcap.stream_reader import StreamReader, breakup_chunk
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.rosbag2 import ReaderError
 
@@ -73,6 +82,7 @@ class BagInfo:
     size_bytes: int
     summary: EpisodeSummary | None
     storage: str = "mcap"
+    compression: str = "none"  # MCAP chunk compression(s), e.g. "zstd"
 
     @property
     def duration_s(self) -> float:
@@ -84,6 +94,7 @@ class BagInfo:
         return {
             "path": str(self.path),
             "storage": self.storage,
+            "compression": self.compression,
             "size_bytes": self.size_bytes,
             "start_ns": self.start_ns,
             "end_ns": self.end_ns,
@@ -136,7 +147,83 @@ def bag_info(bag: Path) -> BagInfo:
         except EpisodeError as e:
             raise BagError(f"{bag}: custom_data {CUSTOM_DATA_KEY}: {e}") from None
     size = sum(p.stat().st_size for p in bag.iterdir() if p.is_file())
-    return BagInfo(bag, tuple(topics), start, end, size, summary)
+    return BagInfo(bag, tuple(topics), start, end, size, summary,
+                   compression=chunk_compression(bag))
+
+
+def mcap_files(bag: Path) -> list[Path]:
+    """The MCAP files of a bag directory."""
+    return sorted(Path(bag).glob("*.mcap"))
+
+
+def chunk_compression(bag: Path) -> str:
+    """The chunk compression of a finished bag's MCAP files, from their chunk indexes
+    ("none", "zstd", "lz4", or several joined by "+")."""
+    from mcap.reader import make_reader
+
+    seen: set[str] = set()
+    for path in mcap_files(bag):
+        try:
+            with open(path, "rb") as f:
+                summary = make_reader(f).get_summary()
+        except (McapError, OSError, struct.error, ValueError, EOFError):
+            continue
+        if summary is not None:
+            seen |= {ci.compression or "none" for ci in summary.chunk_indexes}
+    return "+".join(sorted(seen)) or "none"
+
+
+# How a cut-off or corrupt MCAP fails to read: EOF, short records, CRC (ValueError), zstd, lz4.
+_CUT_OFF = (McapError, OSError, EOFError, ValueError, struct.error, RuntimeError,
+            zstandard.ZstdError)
+
+
+@dataclass(frozen=True)
+class Readable:
+    """How much of a (possibly interrupted) MCAP file can be read from its start."""
+
+    messages: int
+    chunks: int
+    first_ns: int
+    last_ns: int
+    complete: bool  # reached the footer
+    stopped: str = ""  # why reading stopped early
+
+    @property
+    def span_s(self) -> float:
+        """Log-time span of the readable messages."""
+        return max(0, self.last_ns - self.first_ns) / 1e9 if self.messages else 0.0
+
+    def describe(self) -> str:
+        """One line for `craft bag verify`."""
+        return (f"readable: {self.messages} messages in {self.chunks} chunks, "
+                f"{self.span_s:.2f} s of bag time")
+
+
+def readable_extent(mcap: Path) -> Readable:
+    """Read an MCAP file sequentially, chunk by chunk (CRCs checked), until its end or the
+    first record that is cut off or corrupt; interrupted recordings end that way."""
+    messages = chunks = 0
+    first, last = None, 0
+    complete, stopped = False, ""
+    try:
+        with open(mcap, "rb") as f:
+            for record in StreamReader(f, emit_chunks=True).records:
+                found: list[Message] = []
+                if isinstance(record, Chunk):
+                    found = [r for r in breakup_chunk(record, validate_crc=True)
+                             if isinstance(r, Message)]
+                    chunks += 1
+                elif isinstance(record, Message):
+                    found = [record]
+                for m in found:
+                    first = m.log_time if first is None else min(first, m.log_time)
+                    last = max(last, m.log_time)
+                messages += len(found)
+            complete = True
+    except _CUT_OFF as e:
+        stopped = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+    return Readable(messages, chunks, first or 0, last, complete, stopped)
 
 
 def _custom_data(bag: Path) -> str | None:
@@ -182,6 +269,7 @@ def verify_bag(bag: Path, required: tuple[str, ...] = REQUIRED_TOPICS) -> Verify
         info = bag_info(bag)
     except BagError as e:
         problems.append(str(e).split(": ", 1)[-1])
+        problems += [f"{m.name}: {readable_extent(m).describe()}" for m in mcap_files(bag)]
         return VerifyReport(bag, tuple(problems))
     problems += _check_messages(bag)
     counts = {t.name: t.count for t in info.topics}
