@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from craft_ros.bags.reader import cdr_stamp_ns, verify_bag
+from craft_ros.bags.reader import bag_info, cdr_stamp_ns, readable_extent, verify_bag
 from craft_ros.episode import EpisodeSummary, begin_event
 from craft_ros.types import EpisodeKind, Split, Stage
 from launch_py.description import OnExit
@@ -102,6 +102,13 @@ def test_sigkill_mid_episode_keeps_earlier_bags_and_marks_the_interrupted_one(
     second = verify_bag(bags / "ep_2")
     assert not second.ok
     assert any("incomplete" in p for p in second.problems), second.problems
+    # Every zstd chunk closed before the kill is still there and intact (CRC-checked), and
+    # verify says how much: about 1 s of sim was recorded, less one open chunk (~0.15 s).
+    assert any("ep_2.mcap: readable: " in p for p in second.problems), second.problems
+    left = readable_extent(bags / "ep_2" / "ep_2.mcap")
+    assert not left.complete
+    assert left.chunks >= 2
+    assert left.span_s >= 0.4, left
     # The restarted recorder records the next episode normally.
     task.full_episode("ep_3", srp=0.5, pip=0.5, after=0.5)
     assert verify_bag(bags / "ep_3").ok
@@ -119,3 +126,16 @@ def test_refuses_to_overwrite_an_existing_bag(launch, probe_factory, tmp_path):
     assert "refusing to overwrite" in state["reason"]
     assert hashlib.sha256(mcap.read_bytes()).hexdigest() == digest
     assert verify_bag(tmp_path / "bags" / "ep_same").ok
+
+
+@pytest.mark.parametrize("compression", ["lz4", "none"])
+def test_compression_parameter_selects_the_chunk_compression(launch, probe_factory, tmp_path,
+                                                             compression):
+    desc = record_graph(str(tmp_path / "bags")).with_overrides("recorder",
+                                                               compression=compression)
+    graph = launch(desc)
+    task = TaskSide(probe_factory(graph.domain_id))
+    task.full_episode("ep_c", seconds=0.3)
+    report = verify_bag(tmp_path / "bags" / "ep_c")
+    assert report.ok, report.problems
+    assert bag_info(tmp_path / "bags" / "ep_c").compression == compression

@@ -1,0 +1,1 @@
+"""Exports of episode bags into the dataset formats training stacks read."""
