@@ -26,6 +26,7 @@ COMMANDS = (
     "craft_cli.commands.eval",
     "craft_cli.commands.experiment",
     "craft_cli.commands.train",
+    "craft_cli.commands.export",
 )
 
 

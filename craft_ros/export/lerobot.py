@@ -206,7 +206,7 @@ def export_indices(stamps_ns: NDArray[np.int64], fps: int) -> NDArray[np.intp]:
 def take_frames(traj: Trajectory, idx: NDArray[np.intp]) -> Trajectory:
     """The trajectory at the given frames only (every per-frame array sliced)."""
     n = traj.n_frames
-    changes = {}
+    changes: dict[str, Any] = {}
     for f in dataclasses.fields(traj):
         value = getattr(traj, f.name)
         if isinstance(value, np.ndarray) and value.ndim >= 1 and value.shape[0] == n:
@@ -359,6 +359,7 @@ def encode_video(path: Path, frames: NDArray[np.uint8], fps: int) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     with av.open(str(path), "w") as container:
         stream = container.add_stream(VIDEO_CODEC, rate=fps, options=dict(VIDEO_OPTIONS))
+        assert isinstance(stream, av.VideoStream)
         stream.width, stream.height, stream.pix_fmt = w, h, "yuv420p"
         stream.codec_context.time_base = Fraction(1, fps)
         for i, img in enumerate(frames):
@@ -429,7 +430,8 @@ def _episode_table(traj: Trajectory, actions: NDArray[np.float32], fps: int, epi
         "subtask_index": pa.array(traj.stages.astype(np.int64)),
     }
     if media is Media.IMAGES:
-        assert traj.table is not None and traj.wrist is not None
+        assert traj.table is not None
+        assert traj.wrist is not None
         cols[CAMERA_KEYS["table"]] = _png_column(traj.table)
         cols[CAMERA_KEYS["wrist"]] = _png_column(traj.wrist)
     return pa.table([cols[f.name] for f in schema], schema=schema)
@@ -440,7 +442,8 @@ def _fixed(values: NDArray[np.float32]) -> pa.Array:
 
 
 def _episode_stats(traj: Trajectory, table: pa.Table) -> dict[str, dict[str, NDArray[np.float64]]]:
-    assert traj.table is not None and traj.wrist is not None
+    assert traj.table is not None
+    assert traj.wrist is not None
     stats: dict[str, dict[str, NDArray[np.float64]]] = {}
     for name in table.column_names:
         if name in CAMERA_KEYS.values():
@@ -488,14 +491,13 @@ def _episodes_schema(stats: dict[str, dict[str, NDArray[np.float64]]],
                        pa.field(f"videos/{key}/to_timestamp", pa.float64())]
     fields += [pa.field("meta/episodes/chunk_index", pa.int64()),
                pa.field("meta/episodes/file_index", pa.int64())]
-    for name, typ in _CRAFT_TYPES.items():
-        fields.append(pa.field(name, typ))
+    fields += [pa.field(name, typ) for name, typ in _CRAFT_TYPES.items()]
     for key, s in stats.items():
         for k, v in s.items():
-            typ: pa.DataType = pa.float64()
+            nested: pa.DataType = pa.float64()
             for _ in range(v.ndim):
-                typ = pa.list_(typ)
-            fields.append(pa.field(f"stats/{key}/{k}", typ))
+                nested = pa.list_(nested)
+            fields.append(pa.field(f"stats/{key}/{k}", nested))
     return pa.schema(fields)
 
 
@@ -608,7 +610,8 @@ def _write(config: ExportConfig, sources: list[Source], skipped: list[tuple[str,
             elif here != sizes:
                 raise ExportError(f"{src.bag}: camera image sizes {here} differ from the first "
                                   f"episode's {sizes}")
-            assert data is not None and traj.stages is not None
+            assert data is not None
+            assert traj.stages is not None
             if np.any(traj.stages < 0):
                 raise ExportError(f"{src.bag}: frames without a stage tag")
             actions = action_labels(traj, ActionConfig(chunk=1))[:, 0, :]
