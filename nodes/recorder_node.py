@@ -1,10 +1,11 @@
 """recorder node: one rosbag2/MCAP bag per episode, serialized CDR in compressed chunks.
 
 Episodes open and close on /craft/episode events. Every message is stamped with the sim time
-at which it arrived (never wall clock). The latest message of each latched topic (instruction,
-stage, static camera pose) is written at the start of each bag, so every bag stands alone.
-The recorder publishes its progress in sim time; the sim node waits for it (back-pressure),
-which with reliable, deep queues is what makes recording lossless.
+at which it arrived (never wall clock, never before its own header stamp). The latest message
+of each latched topic (instruction, stage, static camera pose) is written at the start of each
+bag, so every bag stands alone. The recorder publishes its progress in sim time; the sim node
+waits for it (back-pressure), which with reliable, deep queues is what makes recording
+lossless.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from std_msgs.msg import String
 
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import list_bags, mark_interrupted
+from craft_ros.bags.reader import STAMPED_TYPES, cdr_stamp_ns
 from craft_ros.bags.writer import Compression, EpisodeBagWriter
 from craft_ros.codec import CodecError
 from craft_ros.episode import (
@@ -48,6 +50,8 @@ from nodes.common import (
     publisher,
     qos_profile,
 )
+
+MAX_STAMP_LEAD_NS = 500_000_000
 
 
 @dataclass(frozen=True)
@@ -126,6 +130,13 @@ class RecorderNode(Node):
     # --- data ---------------------------------------------------------------------------
     def on_message(self, topic: c.Topic, data: bytes) -> None:
         now = self.now_ns()
+        if topic.type in STAMPED_TYPES and topic.qos.durability is c.Durability.VOLATILE:
+            # After a stall the executor serves one message per subscription per round, so a
+            # sensor message can be taken before the /clock tick it was stamped at: it cannot
+            # have arrived before its own stamp (within a bounded lead, for wild stamps).
+            stamp = cdr_stamp_ns(data)
+            if 0 < stamp - now <= MAX_STAMP_LEAD_NS:
+                now = stamp
         if topic.name == c.EPISODE.name:
             self.on_episode(data, now)
             return

@@ -44,7 +44,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def format_info(info: BagInfo) -> str:
     """Human-readable `bag info`."""
     lines = [f"bag:       {info.path}",
-             f"size:      {info.size_bytes / 1e6:.1f} MB ({info.storage})",
+             f"size:      {info.size_bytes / 1e6:.1f} MB ({info.storage}, "
+             f"{info.compression} chunks)",
              f"duration:  {info.duration_s:.3f} s sim time",
              f"messages:  {sum(t.count for t in info.topics)}"]
     s = info.summary
