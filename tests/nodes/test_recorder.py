@@ -135,7 +135,7 @@ def test_compression_parameter_selects_the_chunk_compression(launch, probe_facto
                                                                compression=compression)
     graph = launch(desc)
     task = TaskSide(probe_factory(graph.domain_id))
-    task.full_episode("ep_c", seconds=0.3)
+    task.full_episode("ep_c", srp=0.3, pip=0.3, after=0.3)
     report = verify_bag(tmp_path / "bags" / "ep_c")
     assert report.ok, report.problems
     assert bag_info(tmp_path / "bags" / "ep_c").compression == compression
