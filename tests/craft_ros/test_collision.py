@@ -26,26 +26,12 @@ from craft_ros.collision import (
 )
 from craft_ros.geometry import Pose
 from craft_ros.scene import HOME_Q
+from sim_bridge.sphere_fit import MESH_DIR, MESH_OF, load_obj
 
-MESHES = os.path.join(pybullet_data.getDataPath(), "franka_panda", "meshes", "collision")
-MESH_OF = {**{f"panda_link{i}": f"link{i}.obj" for i in range(8)},
-           "panda_hand": "hand.obj", "panda_leftfinger": "finger.obj"}
 PB_LINK = {"panda_link0": -1, **{f"panda_link{i}": i - 1 for i in range(1, 8)},
            "panda_hand": 8, "panda_leftfinger": 9, "panda_rightfinger": 10}
 HOME = np.array(HOME_Q)
 EMPTY = PlanningScene(table_height=None)
-
-
-def load_obj(path: str) -> tuple[np.ndarray, np.ndarray]:
-    verts, faces = [], []
-    with open(path) as f:
-        for line in f:
-            if line.startswith("v "):
-                verts.append([float(x) for x in line.split()[1:4]])
-            elif line.startswith("f "):
-                idx = [int(t.split("/")[0]) - 1 for t in line.split()[1:]]
-                faces += [[idx[0], idx[k], idx[k + 1]] for k in range(1, len(idx) - 1)]
-    return np.array(verts), np.array(faces)
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +52,8 @@ def set_q(client: BulletClient, robot: int, q: np.ndarray, width: float = 0.08) 
 
 @pytest.mark.parametrize("link", sorted(MESH_OF))
 def test_spheres_cover_the_collision_mesh(link):
-    verts, faces = load_obj(os.path.join(MESHES, MESH_OF[link]))
+    mesh = load_obj(os.path.join(MESH_DIR, MESH_OF[link]))
+    verts, faces = mesh.vertices, mesh.faces
     rng = np.random.default_rng(0)
     a, b, c = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]
     u, v = rng.random((2, len(faces), 4))
