@@ -26,7 +26,7 @@ from craft_ros.bags.writer import Compression
 from craft_ros.catalog import ObjectSet, objects_in, resolve_objects
 from craft_ros.episode import BagStatus
 from craft_ros.errors import ConfigError, CraftError
-from craft_ros.grasp_planning import Approach
+from craft_ros.grasp_planning import Approach, GraspSelection
 from craft_ros.grasps import AnnotationParams, CacheStatus, GraspCache
 from craft_ros.types import EpisodeKind, Split
 from launch_py.description import LaunchDescription
@@ -53,6 +53,7 @@ class CollectConfig:
     objects: tuple[str, ...] = ()
     workers: int = 1
     approach: Approach = Approach.RELAXED_LINEAR
+    grasps: GraspSelection = GraspSelection.ANY
     grasp_cache: Path = Path("bags/grasp_cache")
     resume: bool = False
     cameras: bool = True
@@ -89,7 +90,8 @@ def worker_graph(config: CollectConfig, w: int, episodes: int,
     task: dict[str, Any] = {
         "episodes": episodes, "first_seed": config.seed + w, "seed_stride": config.workers,
         "split": config.split.value, "kind": config.mode.value,
-        "approach": config.approach.value, "grasp_cache": str(config.grasp_cache.resolve()),
+        "approach": config.approach.value, "grasp_selection": config.grasps.value,
+        "grasp_cache": str(config.grasp_cache.resolve()),
         "done_seeds": sorted(bags.done_seeds), "taken_ids": sorted(bags.taken),
     }
     make = collect_full_graph if config.mode is EpisodeKind.FULL else collect_srp_graph
@@ -340,7 +342,8 @@ def summarize(out: Path, config: CollectConfig, wall_s: float,
     }
     args = {"mode": config.mode.value, "episodes": config.episodes, "seed": config.seed,
             "split": config.split.value, "objects": list(config.objects),
-            "workers": config.workers, "approach": config.approach.value}
+            "workers": config.workers, "approach": config.approach.value,
+            "grasps": config.grasps.value}
     return {"arguments": args, "totals": totals, "episodes": rows,
             "restarts": [asdict(r) for r in restarts]}
 

@@ -41,6 +41,29 @@ class Approach(StrEnum):
     STRICT_LINEAR = "strict_linear"  # a straight line from the start pose to g_app
 
 
+class GraspSelection(StrEnum):
+    """Which of an object's feasible grasp labels a demonstration uses."""
+
+    ANY = "any"  # a random feasible label (from above first): the widest coverage
+    # The feasible label nearest to a canonical grasp: approach straight down, closing axis
+    # along the base y axis. Demonstrations of the same object then agree on the grasp, which
+    # a deterministic (unimodal) policy needs; it fits objects symmetric about the vertical.
+    TOP_DOWN = "top_down"
+
+
+TOP_DOWN_MAX_TILT = math.radians(25.0)
+
+
+def top_down_cost(poses: FloatArray) -> FloatArray:
+    """Angle (rad) of (n, 4, 4) TCP poses from the canonical top-down grasp: the approach's
+    tilt from straight down plus the closing axis' heading from the base y axis (mod pi: the
+    gripper is symmetric)."""
+    tilt = np.arccos(np.clip(-poses[:, 2, 2], -1.0, 1.0))
+    heading = np.arctan2(poses[:, 1, 1], poses[:, 0, 1]) - math.pi / 2
+    heading = np.abs((heading + math.pi / 2) % math.pi - math.pi / 2)
+    return np.asarray(tilt + heading, np.float64)
+
+
 @dataclass(frozen=True)
 class OffsetRanges:
     """The paper's ranges of dT (Table "Parameters used in our data collection pipeline")."""
@@ -157,12 +180,15 @@ def grasp_approaches(
     max_candidates: int = 150,
     max_approach_up: float = 0.2,
     counts: MutableMapping[str, int] | None = None,
+    selection: GraspSelection = GraspSelection.ANY,
 ) -> Iterator[GraspApproach]:
     """The paper's g_app distribution: labels projected at object_pose, in random order (from
     above first), each with IK at g (grasp_checker: the fingers may touch the target) and at
     g_app = g * dT, dT drawn from `ranges` (free_checker). Yields every candidate that passes;
     `counts` receives why the others failed. The one home of g_app sampling: full-stage plans
-    and SRP-only approach poses both draw from it.
+    and SRP-only approach poses both draw from it. With selection TOP_DOWN only labels within
+    TOP_DOWN_MAX_TILT of straight down are tried, nearest the canonical grasp first (dT is
+    still drawn).
     """
     counts = counts if counts is not None else {}
     poses = world_grasps(labels, object_pose)
@@ -176,9 +202,15 @@ def grasp_approaches(
     ik = IKOptions(n_seeds=6, max_iterations=80)
     # Try grasps from above first (within 60 deg of straight down), in random order: on a
     # table most side grasps of small objects put the hand into the table.
-    down = poses[candidates, 2, 2] <= -0.5
-    order = np.concatenate([rng.permutation(candidates[down]),
-                            rng.permutation(candidates[~down])])[:max_candidates]
+    if selection is GraspSelection.TOP_DOWN:
+        cost = top_down_cost(poses[candidates])
+        tilted = np.arccos(np.clip(-poses[candidates, 2, 2], -1.0, 1.0)) > TOP_DOWN_MAX_TILT
+        counts["not top-down"] = int(tilted.sum())
+        order = candidates[~tilted][np.argsort(cost[~tilted], kind="stable")][:max_candidates]
+    else:
+        down = poses[candidates, 2, 2] <= -0.5
+        order = np.concatenate([rng.permutation(candidates[down]),
+                                rng.permutation(candidates[~down])])[:max_candidates]
     q0 = np.asarray(q_start, dtype=np.float64)
     for idx in order:
         g = Pose.from_matrix(poses[idx])
@@ -209,13 +241,15 @@ def plan_grasp(
     max_approach_up: float = 0.2,
     standoff: float = 0.12,
     lift: float = 0.15,
+    selection: GraspSelection = GraspSelection.ANY,
 ) -> GraspPlan:
     """Sample a collision-free, reachable grasp of `target` and its approach pose.
 
     grasp_approaches (labels pointing up, from under the table, dropped; IK at g with the
     fingers allowed to touch the target, IK at g_app with nothing allowed), then IK at the
-    stand-off with nothing allowed, each checked with the sphere model of the whole arm.
-    Raises GraspPlanningError with the counts of each failure.
+    stand-off with nothing allowed, each checked with the sphere model of the whole arm;
+    `selection` as in grasp_approaches. Raises GraspPlanningError with the counts of each
+    failure.
     """
     if target not in object_poses:
         raise GraspPlanningError(f"target {target!r} is not in the scene")
@@ -230,7 +264,8 @@ def plan_grasp(
     counts: dict[str, int] = {}
     ik = IKOptions(n_seeds=6, max_iterations=80)
     for ga in grasp_approaches(labels, object_poses[target], grasp_checker, free_checker,
-                               q_start, rng, ranges, max_candidates, max_approach_up, counts):
+                               q_start, rng, ranges, max_candidates, max_approach_up, counts,
+                               selection):
         stand = ga.approach * Pose((0.0, 0.0, -standoff))
         try:
             qs = solve_ik(stand, np.array(ga.q_approach), rng, ik, accept=free_checker.is_valid)

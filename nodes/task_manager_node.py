@@ -42,7 +42,13 @@ from craft_ros.episode import (
 )
 from craft_ros.errors import ConfigError, CraftError
 from craft_ros.geometry import Pose
-from craft_ros.grasp_planning import Approach, GraspPlan, GraspPlanningError, plan_grasp
+from craft_ros.grasp_planning import (
+    Approach,
+    GraspPlan,
+    GraspPlanningError,
+    GraspSelection,
+    plan_grasp,
+)
 from craft_ros.grasps import AnnotationParams, Grasp, GraspCache
 from craft_ros.instructions import instruction_for
 from craft_ros.motion import (
@@ -84,6 +90,7 @@ class TaskManagerConfig:
     split: Split = Split.TRAIN
     kind: EpisodeKind = EpisodeKind.FULL
     approach: Approach = Approach.RELAXED_LINEAR
+    grasp_selection: GraspSelection = GraspSelection.ANY
     episode_prefix: str = "ep"
     grasp_cache: str = "bags/grasp_cache"
     max_retries: int = 2  # new grasps for an episode whose motion failed after BEGIN
@@ -294,7 +301,7 @@ class TaskManagerNode(LoopNode):
                 # Held from here until the first motion starts: no idle frames, same timeline.
                 self.arm.hand_off()
                 plan = plan_grasp(self.labels_of(target), target, truth.object_poses(),
-                                      self.arm.current(), rng)
+                                  self.arm.current(), rng, selection=cfg.grasp_selection)
             except GraspPlanningError as e:
                 self.counts["no_grasp"] += 1
                 self.get_logger().warning(f"seed {seed}: {e}; scene skipped")
@@ -303,6 +310,7 @@ class TaskManagerNode(LoopNode):
             instruction = instruction_for(target, rng)
             summary = EpisodeSummary(eid, cfg.kind, seed, cfg.split, target, instruction,
                                      info={"approach": cfg.approach.value,
+                                           "grasp_selection": cfg.grasp_selection.value,
                                            "grasp_label": plan.label_index,
                                            "attempt": self.attempt_of(seed),
                                            "retry": retry})

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from craft_cli.collect import COLLECT_MODES
 from craft_ros.bags.writer import Compression
-from craft_ros.grasp_planning import Approach
+from craft_ros.grasp_planning import Approach, GraspSelection
 from craft_ros.types import EpisodeKind, Split
 
 
@@ -26,6 +26,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="parallel graphs, each on its own ROS domain")
     p.add_argument("--approach", choices=[a.value for a in Approach],
                    default=Approach.RELAXED_LINEAR.value)
+    p.add_argument("--grasps", choices=[g.value for g in GraspSelection],
+                   default=GraspSelection.ANY.value,
+                   help="which feasible grasp label a demo uses: any (random) or top_down "
+                        "(nearest the canonical top-down grasp: unimodal demos)")
     p.add_argument("--grasp-cache", type=Path, default=Path("bags/grasp_cache"), metavar="DIR")
     p.add_argument("--resume", action="store_true",
                    help="continue in an existing DIR until N episodes are complete")
@@ -49,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
         mode=EpisodeKind(args.mode), episodes=args.episodes, out=args.out, seed=args.seed,
         split=Split(args.split),
         objects=tuple(o.strip() for o in args.objects.split(",") if o.strip()),
-        workers=args.workers, approach=Approach(args.approach), grasp_cache=args.grasp_cache,
+        workers=args.workers, approach=Approach(args.approach),
+        grasps=GraspSelection(args.grasps), grasp_cache=args.grasp_cache,
         resume=args.resume, compression=Compression(args.compression))
     summary = collect(config, max_restarts=args.max_restarts)
     t = summary["totals"]
