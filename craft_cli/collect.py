@@ -14,7 +14,7 @@ import sys
 import threading
 import time
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Protocol, TextIO
@@ -186,12 +186,15 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 def run_workers(launchers: list[Launcher], out: Path, total: int, echo: TextIO,
-                supervisor: Supervisor | None = None) -> dict[int, ExitReason]:
-    """Run worker graphs until each ends (or Ctrl-C / SIGTERM / SIGHUP), showing progress.
+                supervisor: Supervisor | None = None,
+                rows: Callable[[], list[dict[str, Any]]] | None = None) -> dict[int, ExitReason]:
+    """Run worker graphs until each ends (or Ctrl-C / SIGTERM / SIGHUP), showing progress
+    from out's index (or from `rows`: finished items with "status" and "success").
 
     Whatever ends the run (a signal, an exception from the supervisor), every graph is shut
     down before this returns or raises.
     """
+    count = rows or (lambda: _episodes(out))
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in STOP_SIGNALS}
     t0 = time.monotonic()
@@ -214,7 +217,7 @@ def run_workers(launchers: list[Launcher], out: Path, total: int, echo: TextIO,
                     else:
                         live[w] = replacement
             with contextlib.suppress(OSError, ValueError):  # the terminal may be gone
-                _progress(_episodes(out), total, t0, echo, last)
+                _progress(count(), total, t0, echo, last)
             stop.wait(0.5)
     finally:
         for w, launcher in enumerate(live):

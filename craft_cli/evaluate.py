@@ -10,9 +10,9 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from craft_cli.collect import run_workers
-from craft_ros.bags.layout import list_bags, read_sidecar
+from craft_ros.atomic import write_json_atomic
+from craft_ros.bags.layout import list_bags
 from craft_ros.catalog import ObjectSet, objects_in, resolve_objects
-from craft_ros.episode import BagStatus
 from craft_ros.errors import ConfigError
 from craft_ros.evaluation import summarize_trials
 from craft_ros.types import Split
@@ -34,10 +34,13 @@ class EvalConfig:
     workers: int = 1
     max_trial_s: float = 20.0
     checkpoint_name: str = "best.pt"
+    bags: bool = True  # one bag per trial (a recorder in every worker graph)
 
     def __post_init__(self) -> None:
         if self.trials < 1:
             raise ConfigError(f"--trials must be >= 1, got {self.trials}")
+        if self.max_trial_s <= 0:
+            raise ConfigError(f"--max-trial-s must be > 0, got {self.max_trial_s}")
         if self.init not in ("random", "near"):
             raise ConfigError(f"--init must be random or near, got {self.init!r}")
         if not 1 <= self.workers <= 16:
@@ -58,10 +61,17 @@ EVAL_SEED_OFFSET = 100_000
 
 def evaluate(config: EvalConfig, echo: TextIO = sys.stderr) -> dict[str, Any]:
     """Run the trials and write out/eval_report.json; the report."""
+    from policies.runtime import checkpoint_kind, load_state_policy
+
     out = config.out
-    if out.is_dir() and list_bags(out):
-        raise ConfigError(f"{out} already holds evaluation bags; choose another --out")
-    out.mkdir(parents=True, exist_ok=True)
+    results_dir = out / RESULTS_DIR
+    if (out.is_dir() and list_bags(out)) or results_dir.exists():
+        raise ConfigError(f"{out} already holds an evaluation; choose another --out")
+    kind = checkpoint_kind(config.checkpoint)
+    rate = 30.0
+    if kind == "state":
+        rate = 30.0 / load_state_policy(config.checkpoint).stride
+    results_dir.mkdir(parents=True)
     n_workers = min(config.workers, config.trials)
     launchers = []
     for w in range(n_workers):
@@ -69,34 +79,55 @@ def evaluate(config: EvalConfig, echo: TextIO = sys.stderr) -> dict[str, Any]:
             "trials": len(range(w, config.trials, n_workers)),
             "first_seed": EVAL_SEED_OFFSET + config.seed + w, "seed_stride": n_workers,
             "split": config.split.value, "init": config.init,
-            "max_trial_s": config.max_trial_s, "policy": str(config.checkpoint)}
-        desc = eval_graph(str(out.resolve()), str(config.checkpoint.resolve()), **evaluator)
+            "max_trial_s": config.max_trial_s, "policy": str(config.checkpoint),
+            "record": config.bags,
+            "results": str((results_dir / f"worker{w}.jsonl").resolve())}
+        desc = eval_graph(str(out.resolve()), str(config.checkpoint.resolve()),
+                          policy_kind=kind, rate_hz=rate, **evaluator)
         if config.objects:
             pool = {o.name for o in objects_in(ObjectSet.SEEN)} | set(config.objects)
             desc = desc.with_overrides("sim", targets=list(config.objects), objects=sorted(pool))
         launchers.append(Launcher(desc, log_dir=out / "logs" / f"worker{w}"))
-    print(f"evaluating {config.checkpoint} on {config.trials} {config.split.value} trials "
-          f"(init {config.init}) with {n_workers} worker(s)", file=echo)
+    print(f"evaluating {config.checkpoint} ({kind} policy, {rate:g} Hz) on {config.trials} "
+          f"{config.split.value} trials (init {config.init}) with {n_workers} worker(s)"
+          f"{'' if config.bags else ', no bags'}", file=echo)
     t0 = time.monotonic()
-    exits = run_workers(launchers, out, config.trials, echo)
-    rows: list[dict[str, Any]] = []
-    for bag in list_bags(out):
-        s = read_sidecar(bag)
-        if s.status is not BagStatus.COMPLETE:
-            continue
-        rows.append({"bag": bag.name, "object": s.target, "success": bool(s.success),
-                     "score": float(s.score or 0.0), "outcome": s.info.get("outcome", "?"),
-                     "init": s.info.get("init"), "seed": s.seed,
-                     **{k: s.info[k] for k in ("lift_m", "closest_m", "path_m") if k in s.info}})
+    exits = run_workers(launchers, out, config.trials, echo,
+                        rows=lambda: [{**r, "status": "complete"}
+                                      for r in read_results(results_dir)])
+    rows = read_results(results_dir)
+    wall = time.monotonic() - t0
     report: dict[str, Any] = {
-        "checkpoint": str(config.checkpoint), "split": config.split.value,
-        "init": config.init, "trials_requested": config.trials,
-        "wall_s": round(time.monotonic() - t0, 1),
+        "checkpoint": str(config.checkpoint), "policy_kind": kind, "split": config.split.value,
+        "init": config.init, "trials_requested": config.trials, "bags": config.bags,
+        "wall_s": round(wall, 1),
+        "trials_per_min": round(len(rows) / wall * 60, 2) if wall > 0 else None,
         "worker_exits": {str(w): e.name for w, e in exits.items()},
         **summarize_trials(rows), "trials": rows,
     }
-    (out / "eval_report.json").write_text(json.dumps(report, indent=2) + "\n")
+    write_json_atomic(out / "eval_report.json", report)
     return report
+
+
+RESULTS_DIR = "results"
+
+
+def read_results(results_dir: Path) -> list[dict[str, Any]]:
+    """Trial rows from the evaluators' JSON-lines files (a torn last line is skipped)."""
+    rows: list[dict[str, Any]] = []
+    for f in sorted(Path(results_dir).glob("worker*.jsonl")):
+        for line in f.read_text().splitlines():
+            try:
+                d = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            info = d.get("info", {})
+            rows.append({"episode_id": d.get("episode_id"), "object": d.get("target"),
+                         "success": bool(d.get("success")), "score": float(d.get("score") or 0),
+                         "outcome": info.get("outcome", "?"), "init": info.get("init"),
+                         "seed": d.get("seed"),
+                         **{k: info[k] for k in ("lift_m", "closest_m", "path_m") if k in info}})
+    return rows
 
 
 def format_report(report: dict[str, Any]) -> str:

@@ -70,17 +70,37 @@ def collect_srp_graph(out_dir: str = "bags", **task: object) -> LaunchDescriptio
     ))
 
 
-def eval_graph(out_dir: str = "bags", checkpoint: str = "",
-               **evaluator: object) -> LaunchDescription:
-    """Closed-loop evaluation: sim, recorder, planner (near init only), policy, evaluator."""
+def eval_graph(out_dir: str = "bags", checkpoint: str = "", policy_kind: str = "vision",
+               rate_hz: float = 30.0, **evaluator: object) -> LaunchDescription:
+    """Closed-loop evaluation: sim, recorder (if evaluator record), planner (near init only),
+    detector (state policies), policy, evaluator.
+
+    Only what the policy consumes is rendered: a state policy needs the table camera for the
+    detector, at the policy's rate; a vision policy both cameras at 30 Hz. The sim never runs
+    more than one policy step ahead of the policy (lockstep).
+    """
     seed = int(evaluator.get("first_seed", 0))  # type: ignore[call-overload]
-    return LaunchDescription("eval", (
-        *sim_graph().nodes,
-        NodeSpec("nodes.recorder_node", "recorder", parameters={"out_dir": out_dir}),
-        NodeSpec("nodes.planner_node", "planner", parameters={"seed": seed}),
-        NodeSpec("nodes.policy_node", "policy", parameters={"checkpoint": checkpoint}),
+    record = bool(evaluator.get("record", True))
+    near = evaluator.get("init") == "near"
+    state = policy_kind == "state"
+    sim = sim_graph().nodes[0]
+    sim_params: dict[str, object] = {"policy_lead_s": round(1.0 / rate_hz + 1 / 240, 6)}
+    if state:
+        sim_params |= {"cameras": ["table"], "camera_hz": round(rate_hz)}
+    nodes = [NodeSpec(sim.module, sim.name, parameter_files=sim.parameter_files,
+                      parameters=sim_params, use_sim_time=False)]
+    if record:
+        nodes.append(NodeSpec("nodes.recorder_node", "recorder", parameters={"out_dir": out_dir}))
+    if near:
+        nodes.append(NodeSpec("nodes.planner_node", "planner", parameters={"seed": seed}))
+    if state:
+        nodes.append(NodeSpec("nodes.detector_node", "detector"))
+    nodes += [
+        NodeSpec("nodes.policy_node", "policy",
+                 parameters={"checkpoint": checkpoint, "rate_hz": rate_hz}),
         NodeSpec("nodes.evaluator_node", "evaluator", parameters=dict(evaluator)),
-    ))
+    ]
+    return LaunchDescription("eval", tuple(nodes))
 
 
 GRAPHS: dict[str, Callable[[], LaunchDescription]] = {

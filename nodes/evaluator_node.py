@@ -9,17 +9,21 @@ the paper's score (1 placed in the box, 0.5 dropped, 0 otherwise) and the failur
 
 from __future__ import annotations
 
+import json
 import math
+import os
 import sys
 from dataclasses import dataclass
 from enum import StrEnum
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+from std_msgs.msg import String
 
 from craft_ros.approach import ApproachError, ApproachParams, sample_approach
 from craft_ros.collision import CollisionChecker
-from craft_ros.episode import EpisodeSummary
+from craft_ros.episode import EpisodeSummary, begin_event, end_event
 from craft_ros.errors import ConfigError
 from craft_ros.evaluation import TrialTrace, score_trial
 from craft_ros.grasp_planning import workspace_scene
@@ -27,6 +31,7 @@ from craft_ros.instructions import instruction_for
 from craft_ros.motion import MotionKind
 from craft_ros.types import EpisodeKind, Split, Stage
 from craft_ros.workspace import TRAY
+from msgs_py.messages import json_string
 from nodes.common import main_for
 from nodes.task_manager_node import EpisodeFailedError, TaskManagerNode, Timings
 
@@ -52,6 +57,8 @@ class EvaluatorConfig:
     policy: str = ""  # recorded in each summary
     settle_s: float = 0.3
     recorder_timeout_s: float = 30.0
+    record: bool = True  # False: no recorder in the graph, nothing waits for one
+    results: str = ""  # JSON-lines file: one line per trial, appended and fsynced
 
     def __post_init__(self) -> None:
         if self.trials < 0 or self.first_seed < 0 or self.seed_stride < 1:
@@ -124,10 +131,33 @@ class EvaluatorNode(TaskManagerNode):
         trace = TrialTrace(target, np.array(ee), np.array(grip),
                            {n: np.array(p) for n, p in objs.items()})
         score, outcome, facts = score_trial(trace)
-        self.end(summary, outcome.value == "success", score, outcome=outcome.value,
-                 **{k: round(v, 4) for k, v in facts.items()})
+        info = {"outcome": outcome.value, **{k: round(v, 4) for k, v in facts.items()}}
+        self.end(summary, outcome.value == "success", score, **info)
+        if cfg.results:
+            row = {**summary.to_dict(), "success": outcome.value == "success", "score": score,
+                   "info": {**summary.info, **info}}
+            append_line(Path(cfg.results), json.dumps(row, sort_keys=True))
         self.get_logger().info(f"{summary.episode_id}: {target} -> {outcome.value}, "
                                f"score {score}")
+
+    def begin(self, summary: EpisodeSummary) -> None:
+        """Announce the trial (and, with a recorder, wait until it records)."""
+        if self.config.record:
+            super().begin(summary)
+            return
+        self.pub_instruction.publish(String(data=summary.instruction))
+        self.set_stage(Stage.SRP)
+        self.pub_episode.publish(json_string(begin_event(summary)))
+
+    def end(self, summary: EpisodeSummary, success: bool | None, score: float | None,
+            **info: Any) -> None:
+        """Close the trial (and, with a recorder, wait until it has written the bag)."""
+        if self.config.record:
+            super().end(summary, success, score, **info)
+            return
+        self.pub_episode.publish(json_string(end_event(summary.episode_id, success, score,
+                                                        **info)))
+        self.set_stage(Stage.IDLE)
 
     def bring_near(self, target: str, rng: np.random.Generator) -> str:
         """Move the end effector within 0.15 m of the target before the trial."""
@@ -143,6 +173,14 @@ class EvaluatorNode(TaskManagerNode):
             self.get_logger().warning(f"near init failed ({e}); starting from the random pose")
             return "random (near failed)"
         return "near"
+
+
+def append_line(path: Path, line: str) -> None:
+    """Append one line durably (a trial's result survives a crash of the graph)."""
+    with open(path, "a") as f:
+        f.write(line + "\n")
+        f.flush()
+        os.fsync(f.fileno())
 
 
 def main(args: list[str] | None = None) -> None:

@@ -1,11 +1,18 @@
-"""policy node: a trained checkpoint driving the arm in closed loop at 30 Hz sim time.
+"""policy node: a trained checkpoint driving the arm in closed loop on sim (or robot) time.
 
-Inputs are what a real robot offers: both cameras' RGB, joint states, the end-effector pose and
-the instruction. Each tick the policy predicts an action chunk of end-effector deltas; the node
-commands the pose at the end of the chunk (receding horizon), solved by IK from the current
-joints, and the gripper open or closed. It acts only while an episode is running
-(/craft/episode BEGIN .. END) and reads no ground truth.
+Inputs are what a real robot offers, never ground truth. Two kinds of checkpoint:
+- state (the default policy): the TCP pose, the last gripper command this node gave, the
+  target position the detector publishes on /craft/target and the instruction, assembled by
+  craft_ros.observation exactly as for training. Every tick (rate_hz, the training data's step
+  rate) it predicts a chunk of future TCP poses; chunks are temporally ensembled
+  (craft_ros.ensemble) and the next `horizon` ensembled poses are commanded as one joint
+  trajectory (IK from the current joints). A gripper change holds the arm until the fingers
+  settle, as the training data does.
+- vision: both cameras' RGB, joints and TCP pose; commands the pose at the end of the chunk.
+It acts only while an episode runs (/craft/episode begin .. end) and tells the sim after each
+tick that it may go on (closed-loop lockstep).
 """
+
 
 from __future__ import annotations
 
@@ -16,15 +23,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from geometry_msgs.msg import PointStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 
 from craft_ros.codec import CodecError
+from craft_ros.ensemble import GripperWait, TemporalEnsembler, gripper_decision
 from craft_ros.episode import EpisodeEvent, EpisodeMessage
 from craft_ros.errors import ConfigError, CraftError
 from craft_ros.geometry import Pose, matrix_to_quat, quat_to_matrix
 from craft_ros.kinematics import Q_MAX, Q_MIN, IKError, IKOptions, solve_ik
+from craft_ros.observation import TargetTracker, state_observation
 from craft_ros.trajectory import JointTrajectory
 from msgs_py import contract as c
 from msgs_py.contract import GRIPPER_CLOSED_WIDTH, GRIPPER_OPEN_WIDTH
@@ -48,9 +58,10 @@ class PolicyNodeConfig:
     """Parameters of the policy node."""
 
     checkpoint: str = ""
-    rate_hz: float = 30.0
-    max_step_m: float = 0.03  # per commanded chunk, for safety
-    horizon: int = 0  # chunk steps to command ahead; 0 = the whole chunk
+    rate_hz: float = 10.0  # state policies: the training data's step rate
+    max_step_m: float = 0.03  # vision: per commanded chunk, for safety
+    horizon: int = 2  # state: ensembled steps per commanded trajectory; vision: 0 = chunk
+    ensemble_m: float = 0.01  # temporal ensembling weight decay (0 = uniform)
 
     def __post_init__(self) -> None:
         if not self.checkpoint:
@@ -59,6 +70,8 @@ class PolicyNodeConfig:
             raise ConfigError(f"checkpoint {self.checkpoint} does not exist")
         if not 1 <= self.rate_hz <= 240 or self.max_step_m <= 0 or self.horizon < 0:
             raise ConfigError("need rate_hz in [1, 240], max_step_m > 0 and horizon >= 0")
+        if self.ensemble_m < 0:
+            raise ConfigError(f"ensemble_m must be >= 0, got {self.ensemble_m}")
 
 
 class PolicyNode(LoopNode):
@@ -67,10 +80,14 @@ class PolicyNode(LoopNode):
     def __init__(self) -> None:
         super().__init__("policy")
         self.config = declare_config(self, PolicyNodeConfig)
-        from policies.runtime import load_policy
+        from policies.runtime import checkpoint_kind, load_policy, load_state_policy
 
         try:
-            self.policy = load_policy(Path(self.config.checkpoint))
+            self.kind = checkpoint_kind(Path(self.config.checkpoint))
+            if self.kind == "state":
+                self.state_policy = load_state_policy(Path(self.config.checkpoint))
+            else:
+                self.policy = load_policy(Path(self.config.checkpoint))
         except CraftError as e:
             raise ConfigError(str(e)) from None
         self.images: dict[str, Any] = {}
@@ -78,18 +95,26 @@ class PolicyNode(LoopNode):
         self.ee: Pose | None = None
         self.instruction = ""
         self.active = False
-        for cam in c.CAMERAS:
-            subscription(self, c.camera_topics(cam)[0], functools.partial(self.on_image, cam))
+        if self.kind == "vision":
+            for cam in c.CAMERAS:
+                subscription(self, c.camera_topics(cam)[0],
+                             functools.partial(self.on_image, cam))
         subscription(self, c.JOINT_STATES, self.on_joints)
         subscription(self, c.EE_POSE, self.on_ee)
         subscription(self, c.INSTRUCTION, self.on_instruction)
         subscription(self, c.EPISODE, self.on_episode)
+        subscription(self, c.TARGET, self.on_target)
         self.pub_traj = publisher(self, c.ARM_TRAJECTORY)
         self.pub_grip = publisher(self, c.GRIPPER_COMMAND)
         self.pub_progress = publisher(self, c.POLICY_PROGRESS)
         self.rng = np.random.default_rng(0)
         self.ik = IKOptions(n_seeds=0, max_iterations=40)
         self._gripper_open: bool | None = None
+        self.tracker = TargetTracker()
+        self.ensembler = TemporalEnsembler(self.config.ensemble_m)
+        self.wait = GripperWait()
+        self._detection: tuple[float, float, float] | None = None
+        self._k = 0
         self.create_timer(1.0 / self.config.rate_hz, self.step)
         self.steps = 0
 
@@ -105,6 +130,9 @@ class PolicyNode(LoopNode):
     def on_instruction(self, msg: String) -> None:
         self.instruction = msg.data
 
+    def on_target(self, msg: PointStamped) -> None:
+        self._detection = (msg.point.x, msg.point.y, msg.point.z)
+
     def on_episode(self, msg: String) -> None:
         try:
             event = EpisodeMessage.from_json(msg.data).event
@@ -113,25 +141,102 @@ class PolicyNode(LoopNode):
             return
         self.active = event is EpisodeEvent.BEGIN
         self._gripper_open = None
+        self.tracker.reset()
+        self.ensembler.clear()
+        self.wait.reset()
+        self._detection = None
+        self._k = 0
+
+    def joint_vector(self) -> np.ndarray | None:
+        """Arm and finger joints in the contract's order."""
+        if self.joints is None:
+            return None
+        idx = {n: i for i, n in enumerate(self.joints.name)}
+        try:
+            return np.array([self.joints.position[idx[j]] for j in c.JOINT_NAMES], np.float64)
+        except KeyError:
+            return None
 
     def proprio(self) -> np.ndarray | None:
         """Joints (9), gripper opening, TCP position and quaternion: as in the training cache."""
-        if self.joints is None or self.ee is None:
+        q = self.joint_vector()
+        if q is None or self.ee is None:
             return None
-        idx = {n: i for i, n in enumerate(self.joints.name)}
-        q = [self.joints.position[idx[j]] for j in c.JOINT_NAMES]
-        width = q[7] + q[8]
-        return np.array([*q, width, *self.ee.position, *self.ee.orientation], np.float32)
+        return np.array([*q, q[7] + q[8], *self.ee.position, *self.ee.orientation], np.float32)
 
     def step(self) -> None:
         """One control tick; then tell the sim it may go on (closed-loop lockstep)."""
         try:
-            self.control()
+            if self.kind == "state":
+                self.control_state()
+            else:
+                self.control()
         finally:
             self.pub_progress.publish(Clock(clock=to_time(self.now_ns())))
 
+    def command_gripper(self, open_: bool) -> None:
+        """Publish a gripper command if it changes the state."""
+        if open_ != self._gripper_open:
+            self.pub_grip.publish(Float64(data=GRIPPER_OPEN_WIDTH if open_
+                                          else GRIPPER_CLOSED_WIDTH))
+            self._gripper_open = open_
+
+    def control_state(self) -> None:
+        """State policy: observe, predict, ensemble, command (see the module docstring)."""
+        q = self.joint_vector()
+        if not self.active or not self.instruction or q is None or self.ee is None:
+            return
+        now = self.now_ns()
+        if self._gripper_open is None:
+            self.command_gripper(True)  # episodes start open, as every demonstration does
+        is_open = bool(self._gripper_open)
+        width = float(q[7] + q[8])
+        if self.wait.update(now, width):
+            return
+        target = self.tracker.update(self._detection, is_open)
+        if target is None:
+            return  # no detection yet: the arm holds
+        obs = state_observation(self.ee.position, self.ee.orientation, float(is_open), target)
+        chunk = self.state_policy.act(obs, self.instruction)
+        k = self._k
+        self._k += 1
+        self.ensembler.add(k, self.ee.position, self.ee.orientation, chunk)
+        nxt = self.ensembler.target(k + 1)
+        assert nxt is not None
+        want_open = gripper_decision(is_open, nxt.p_open)
+        if want_open != is_open:
+            self.command_gripper(want_open)
+            self.hold(q[:7])
+            self.wait.start(now, width)
+            self.ensembler.clear()
+            self.steps += 1
+            return
+        poses = [t for j in range(1, max(1, self.config.horizon) + 1)
+                 if (t := self.ensembler.target(k + j)) is not None]
+        seed = np.clip(q[:7], Q_MIN, Q_MAX)
+        waypoints = []
+        for t in poses:
+            try:
+                seed = solve_ik(Pose(tuple(float(v) for v in t.position),  # type: ignore[arg-type]
+                                     tuple(float(v) for v in t.quat)),  # type: ignore[arg-type]
+                                seed, self.rng, self.ik)
+            except IKError:
+                break
+            waypoints.append(seed)
+        if waypoints:
+            dt = 1.0 / self.config.rate_hz
+            times = np.arange(len(waypoints) + 1, dtype=np.float64) * dt
+            traj = JointTrajectory(c.ARM_JOINTS, times, np.vstack([q[:7], *waypoints]))
+            self.pub_traj.publish(trajectory_msg(traj, now))
+        self.steps += 1
+
+    def hold(self, q: np.ndarray) -> None:
+        """Command the arm to stay where it is."""
+        traj = JointTrajectory(c.ARM_JOINTS, np.array([0.0, 0.05]), np.vstack([q, q]))
+        self.pub_traj.publish(trajectory_msg(traj, self.now_ns()))
+
     def control(self) -> None:
-        """Observe, predict a chunk, command the arm and gripper."""
+        """Vision policy: observe, predict a chunk, command the arm and gripper."""
         if not self.active or len(self.images) < 2 or not self.instruction:
             return
         proprio = self.proprio()
@@ -158,11 +263,7 @@ class PolicyNode(LoopNode):
             dt = n / self.config.rate_hz
             traj = JointTrajectory(c.ARM_JOINTS, np.array([0.0, dt]), np.vstack([q0, q]))
             self.pub_traj.publish(trajectory_msg(traj, self.now_ns()))
-        open_ = bool(chunk[0, 6] > 0.5)
-        if open_ != self._gripper_open:
-            self.pub_grip.publish(Float64(data=GRIPPER_OPEN_WIDTH if open_
-                                          else GRIPPER_CLOSED_WIDTH))
-            self._gripper_open = open_
+        self.command_gripper(bool(chunk[0, 6] > 0.5))
         self.steps += 1
 
 

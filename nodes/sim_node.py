@@ -48,7 +48,9 @@ class SimNodeConfig:
     joint_state_hz: int = param(120, "/joint_states rate (Hz); must divide physics_hz",
                                 lo=1, hi=10_000)
     camera_hz: int = param(30, "camera frame rate (Hz); must divide physics_hz", lo=1, hi=1000)
-    cameras_enabled: bool = param(True, "render and publish both cameras")
+    cameras_enabled: bool = param(True, "render and publish the cameras")
+    cameras: tuple[str, ...] = param(("table", "wrist"),
+                                     "which cameras render when enabled (table, wrist)")
     image_width: int = param(128, "camera image width (px)", lo=1, hi=4096)
     image_height: int = param(128, "camera image height (px)", lo=1, hi=4096)
     fov_deg: float = param(60.0, "vertical field of view of both cameras (deg)", lo=1.0, hi=179.0)
@@ -82,6 +84,10 @@ class SimNodeConfig:
         resolve_objects(self.objects)  # unknown names raise ConfigError
         resolve_objects(self.targets)
         CameraConfig(self.image_width, self.image_height, self.fov_deg)
+        unknown = [cam for cam in self.cameras if cam not in c.CAMERAS]
+        if unknown:
+            raise ConfigError(f"unknown camera(s) {', '.join(unknown)} "
+                              f"(known: {', '.join(c.CAMERAS)})")
 
     @property
     def camera(self) -> CameraConfig:
@@ -245,7 +251,7 @@ class SimNode(Node):
             self.pub_ee.publish(pose_stamped(world.ee_pose(), now, c.BASE_FRAME))
         if step % (cfg.physics_hz // cfg.camera_hz) == 0:
             if cfg.cameras_enabled:
-                for cam in c.CAMERAS:
+                for cam in cfg.cameras:
                     self.publish_camera(cam, now)
             self.publish_objects(now)
         if step % cfg.physics_hz == 0:

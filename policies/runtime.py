@@ -152,3 +152,98 @@ def load_policy(path: Path | str, threads: int | None = 1) -> Policy:
         raise CheckpointError(f"{path}: incompatible checkpoint: {e}") from None
     return Policy(model, tokenizer, cache_cfg, path, int(data["epoch"]),
                   tuple(data["action_fields"]), threads)
+
+
+class StatePolicy:
+    """A loaded state + detection policy (policies.state_policy) in evaluation mode.
+
+        policy = load_state_policy("RUN/best.pt")
+        chunk = policy.act(obs, "pick up the yellow can")  # (chunk, 7)
+
+    obs is craft_ros.observation.state_observation's vector; the chunk holds future TCP poses
+    relative to now (dx, dy, dz, rotation vector) and P(gripper open).
+    """
+
+    def __init__(self, model: Any, tokenizer: Tokenizer, path: Path, meta: dict[str, Any],
+                 threads: int | None = 1) -> None:
+        self.model = model.eval()
+        self.tokenizer = tokenizer
+        self.path = path
+        self.meta = meta
+        self.threads = threads
+        self._tokens: dict[str, torch.Tensor] = {}
+
+    @property
+    def chunk(self) -> int:
+        """Future steps per call."""
+        return int(self.model.cfg.chunk)
+
+    @property
+    def stride(self) -> int:
+        """Moving table-camera frames per policy step in the training data."""
+        return int(self.meta["step_config"]["stride"])
+
+    def act(self, obs: NDArray[np.floating[Any]], instruction: str) -> NDArray[np.float32]:
+        """(chunk, 7) in physical units (see the class docstring)."""
+        o = np.asarray(obs, np.float32).reshape(-1)
+        if o.shape != (self.model.cfg.obs_dim,) or not np.isfinite(o).all():
+            raise PolicyInputError(f"observation must be {self.model.cfg.obs_dim} finite "
+                                   f"values, got shape {np.shape(obs)}")
+        t = self._tokens.get(instruction)
+        if t is None:
+            t = self.tokenizer.batch([instruction])
+            self._tokens[instruction] = t
+        saved = torch.get_num_threads()
+        if self.threads is not None:
+            torch.set_num_threads(self.threads)
+        try:
+            with torch.inference_mode():
+                out = self.model(torch.from_numpy(o).unsqueeze(0), t)
+                return self.model.denormalise(out)[0].numpy().astype(np.float32)
+        finally:
+            torch.set_num_threads(saved)
+
+
+def checkpoint_kind(path: Path | str) -> str:
+    """"state" or "vision": which policy a checkpoint (file or run directory) holds."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "best.pt"
+    if not path.exists():
+        raise CheckpointError(f"{path}: no such checkpoint")
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # torch.load raises many types for a damaged file
+        raise CheckpointError(f"{path}: not a readable checkpoint ({type(e).__name__})") from None
+    if isinstance(data, dict) and data.get("kind") == "state":
+        return "state"
+    if isinstance(data, dict) and data.get("format") == CHECKPOINT_FORMAT:
+        return "vision"
+    raise CheckpointError(f"{path}: not a policy checkpoint")
+
+
+def load_state_policy(path: Path | str, threads: int | None = 1) -> StatePolicy:
+    """Load a state-policy checkpoint (file or run directory = its best.pt)."""
+    from policies.state_policy import StateBCPolicy, StatePolicyConfig
+    from policies.state_train import STATE_FORMAT
+
+    path = Path(path)
+    if path.is_dir():
+        path = path / "best.pt"
+    if not path.exists():
+        raise CheckpointError(f"{path}: no such checkpoint")
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # torch.load raises many types for a damaged file
+        raise CheckpointError(f"{path}: not a readable checkpoint ({type(e).__name__})") from None
+    if not isinstance(data, dict) or data.get("format") != STATE_FORMAT:
+        raise CheckpointError(f"{path}: not a {STATE_FORMAT} checkpoint")
+    try:
+        model = StateBCPolicy(StatePolicyConfig.from_dict(data["config"]))
+        model.load_state_dict(data["model"])
+        tokenizer = Tokenizer(data["vocab"])
+    except (CraftError, RuntimeError, ValueError, KeyError, TypeError) as e:
+        raise CheckpointError(f"{path}: incompatible checkpoint: {e}") from None
+    meta = {k: data[k] for k in ("step_config", "train_config", "step", "obs_fields")
+            if k in data}
+    return StatePolicy(model, tokenizer, path, meta, threads)

@@ -18,8 +18,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--objects", default="", metavar="LIST")
     p.add_argument("--out", type=Path, default=None, help="default: RUN/eval_SPLIT_INIT")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--workers", type=int, default=2, help="parallel worker graphs (default 2)")
     p.add_argument("--max-trial-s", type=float, default=20.0, help="sim seconds per trial")
+    p.add_argument("--no-bags", dest="bags", action="store_false",
+                   help="no recorder: results only (faster; bags are on by default)")
     p.set_defaults(func=run)
 
 
@@ -31,7 +33,8 @@ def run(args: argparse.Namespace) -> int:
     config = EvalConfig(run=args.run, split=Split(args.split), init=args.init,
                         trials=args.trials, out=out, seed=args.seed,
                         objects=tuple(o.strip() for o in args.objects.split(",") if o.strip()),
-                        workers=args.workers, max_trial_s=args.max_trial_s)
+                        workers=args.workers, max_trial_s=args.max_trial_s,
+                        bags=args.bags)
     report = evaluate(config)
     print(format_report(report))
     print(f"report: {out / 'eval_report.json'}")

@@ -26,6 +26,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--lr", type=float, help="learning rate (default 1e-3; on resume the run's)")
     p.add_argument("--threads", type=int,
                    help="torch threads (default: torch's choice, one per core)")
+    p.add_argument("--policy", choices=["state", "vision"], default="state",
+                   help="state: TCP pose + last gripper command + detected target + "
+                        "instruction, an MLP (the CPU default); vision: both cameras + "
+                        "proprioception, CNNs")
+    p.add_argument("--steps", type=int, default=6000,
+                   help="state policy: optimiser steps (the same for every arm; default 6000)")
     p.set_defaults(func=run)
 
 
@@ -37,6 +43,8 @@ def run(args: argparse.Namespace) -> int:
         import torch
 
         torch.set_num_threads(args.threads)
+    if args.policy == "state":
+        return run_state(args)
     result = train(args.mix, args.out, epochs=args.epochs, resume=args.resume, seed=args.seed,
                    batch_size=args.batch_size, lr=args.lr, progress=StderrProgress())
     if not result.train_loss:
@@ -46,4 +54,22 @@ def run(args: argparse.Namespace) -> int:
           f"train loss {result.train_loss[-1]:.4f}, val loss {result.val_loss[-1]:.4f}; "
           f"best epoch {result.best_epoch} (val {result.best_val_loss:.4f})")
     print(f"wrote {args.out / BEST}, {args.out / TRAIN_JSON}, {args.out / LOSS_PNG}")
+    return 0
+
+
+def run_state(args: argparse.Namespace) -> int:
+    """Train the state + detection policy."""
+    import sys
+
+    from policies.state_train import StateTrainConfig, train_state
+
+    cfg = StateTrainConfig(steps=args.steps, seed=args.seed or 0,
+                           batch_size=args.batch_size or 256, lr=args.lr or 1e-3)
+    result = train_state(args.mix, args.out, cfg, resume=args.resume,
+                         progress=lambda line: print(line, file=sys.stderr, flush=True))
+    val = "-" if result.val_loss is None else f"{result.val_loss:.4f}"
+    print(f"trained {result.steps} steps in {result.wall_seconds:.1f} s on {result.train_steps} "
+          f"policy steps: train loss {result.train_loss:.4f}, val loss {val}")
+    print(f"wrote {args.out / 'best.pt'} (the final step), {args.out / 'train.json'}, "
+          f"{args.out / 'loss.png'}")
     return 0

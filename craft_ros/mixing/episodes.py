@@ -26,6 +26,7 @@ from craft_ros.bags.reader import cdr_stamp_ns
 from craft_ros.bags.writer import typestore
 from craft_ros.episode import EpisodeError, EpisodeSummary, Segment
 from craft_ros.errors import CraftError
+from craft_ros.geometry import Pose
 from craft_ros.trajectory import JointTrajectory, TrajectoryError
 from craft_ros.types import Stage
 from msgs_py import contract as c
@@ -78,6 +79,9 @@ class Trajectory:
     wrist: U8 | None = None  # (T, h, w, 3) rgb
     command_q: F64 | None = None  # (T, 7) commanded arm joints (/arm/joint_trajectory)
     command_width: F64 | None = None  # (T,) last /gripper/command at each frame
+    table_depth: NDArray[np.float32] | None = None  # (T, H, W) metres, native size
+    table_k: F64 | None = None  # (3, 3) table camera intrinsics
+    table_pose: Pose | None = None  # table camera optical frame in the base frame
     info: dict[str, Any] = field(default_factory=dict, compare=False)
 
     @property
@@ -214,18 +218,35 @@ def _reason(e: BaseException) -> str:
 Resize = Callable[[U8], U8]
 
 
+def _depth(msg: Any, bag: Path, topic: str) -> NDArray[np.float32]:
+    if msg.encoding != "32FC1":
+        raise EpisodeLoadError(f"{bag}: {topic}: encoding {msg.encoding!r}, expected 32FC1")
+    h, w = int(msg.height), int(msg.width)
+    data = np.frombuffer(bytes(msg.data), np.float32)
+    if data.size < h * w:
+        raise EpisodeLoadError(f"{bag}: {topic}: depth data shorter than {h}x{w} floats")
+    return data[: h * w].reshape(h, w).copy()
+
+
 def load_trajectory(bag: Path, *, images: bool = True, resize: Resize | None = None,
-                    summary: EpisodeSummary | None = None) -> Trajectory:
+                    summary: EpisodeSummary | None = None, depth: bool = False) -> Trajectory:
     """Load an episode bag; images=False skips decoding the cameras (segmentation).
 
     resize is applied to every decoded image (e.g. to the cache size) so long episodes need
-    not be held at native size.
+    not be held at native size. depth=True also decodes the table camera's depth (aligned to
+    its colour frames), intrinsics and pose, for running a detector offline.
     """
     bag = Path(bag)
     summary = summary if summary is not None else read_summary(bag)
     table_t, wrist_t = c.color_topic("table"), c.color_topic("wrist")
+    depth_t, info_t, pose_t = (t.name for t in c.camera_topics("table")[1:])
     wanted = {c.JOINT_STATES.name, c.EE_POSE.name, c.SIM_OBJECTS.name, c.ARM_TRAJECTORY.name,
               c.GRIPPER_COMMAND.name, table_t, wrist_t}
+    if depth:
+        wanted |= {depth_t, info_t, pose_t}
+    depth_frames: dict[int, NDArray[np.float32]] = {}
+    table_k: F64 | None = None
+    table_pose: Pose | None = None
     cam_stamps: dict[str, list[int]] = {table_t: [], wrist_t: []}
     cam_frames: dict[str, list[U8]] = {table_t: [], wrist_t: []}
     cam_size: dict[str, tuple[int, int]] = {}
@@ -258,7 +279,14 @@ def load_trajectory(bag: Path, *, images: bool = True, resize: Resize | None = N
                         cam_frames[topic].append(resize(rgb) if resize else rgb.copy())
                     continue
                 msg = reader.deserialize(raw, conn.msgtype)
-                if topic == c.JOINT_STATES.name:
+                if topic == depth_t:
+                    depth_frames[_stamp(msg)] = _depth(msg, bag, topic)
+                elif topic == info_t:
+                    table_k = np.asarray(msg.k, np.float64).reshape(3, 3)
+                elif topic == pose_t and table_pose is None:
+                    pp, oo = msg.pose.position, msg.pose.orientation
+                    table_pose = Pose((pp.x, pp.y, pp.z), (oo.x, oo.y, oo.z, oo.w))
+                elif topic == c.JOINT_STATES.name:
                     names = tuple(msg.name)
                     if names not in js_index:
                         missing = [j for j in c.JOINT_NAMES if j not in names]
@@ -317,6 +345,12 @@ def load_trajectory(bag: Path, *, images: bool = True, resize: Resize | None = N
         "joint_states": int(np.max(np.abs(js_ts[nearest(js_ts, stamps)] - stamps))),
         "wrist": int(np.max(np.abs(wrist_stamps[wrist_idx] - stamps))),
     }
+    table_depth = None
+    if depth:
+        if table_k is None or table_pose is None or not depth_frames:
+            raise EpisodeLoadError(f"{bag}: table depth, camera info or camera pose missing")
+        d_ts = np.array(sorted(depth_frames), np.int64)
+        table_depth = np.stack([depth_frames[int(d_ts[i])] for i in nearest(d_ts, stamps)])
     table_img = wrist_img = None
     if images:
         table_img = np.stack(cam_frames[table_t])
@@ -328,6 +362,7 @@ def load_trajectory(bag: Path, *, images: bool = True, resize: Resize | None = N
         target_pos=target, table=table_img, wrist=wrist_img,
         command_q=_commanded_joints(trajs, stamps, q[:, :7]) if trajs else None,
         command_width=_commanded_width(grip, stamps) if grip else None,
+        table_depth=table_depth, table_k=table_k, table_pose=table_pose,
         info={"max_skew_ns": skew},
     )
 

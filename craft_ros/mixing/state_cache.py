@@ -1,0 +1,136 @@
+"""The state-policy cache of a mixture, MIX/state_cache/: policy steps of every episode.
+
+Arrays (S steps, craft_ros.mixing.states): obs (S, OBS_DIM) float32, actions (S, chunk, 7)
+float32, mask (S, chunk) bool, stage (S,) int8 (0 SRP, 1 PIP: the stage of the step's frame),
+episode (S,) int32, weight (S,) int32 (the repeat count of the frame's segment: how the mixture
+repeats PIP segments). index.json holds the episodes (id, kind, target, instruction, offsets,
+still fraction) and the key (manifest + step config hash), so a stale cache is rebuilt.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from craft_ros.atomic import dump_json, write_text_atomic
+from craft_ros.errors import CraftError
+from craft_ros.mixing.episodes import STAGE_CODES, EpisodeLoadError, load_trajectory
+from craft_ros.mixing.manifest import read_manifest
+from craft_ros.mixing.states import StepConfig, StepError, episode_steps
+from craft_ros.observation import OBS_FIELDS
+from craft_ros.types import Stage
+
+STATE_CACHE_DIR = "state_cache"
+STATE_CACHE_FORMAT = "craft-state-cache/1"
+ARRAYS = ("obs", "actions", "mask", "stage", "episode", "weight")
+
+Progress = Callable[[str], None]
+
+
+class StateCacheError(CraftError):
+    """The state cache cannot be built or read; the message names the bag or file."""
+
+
+def state_cache_key(manifest: dict[str, Any], config: StepConfig) -> str:
+    """sha256 of what the arrays depend on."""
+    text = json.dumps({"format": STATE_CACHE_FORMAT, "manifest": manifest,
+                       "config": config.to_dict()}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+@dataclass(frozen=True)
+class StateCache:
+    """Opened arrays and index."""
+
+    path: Path
+    arrays: dict[str, NDArray[Any]]
+    index: dict[str, Any]
+
+    def __getitem__(self, name: str) -> NDArray[Any]:
+        return self.arrays[name]
+
+    @property
+    def config(self) -> StepConfig:
+        """The step config the cache was built with."""
+        return StepConfig.from_dict(self.index["config"])
+
+
+def _fresh(path: Path, key: str) -> bool:
+    try:
+        index = json.loads((path / "index.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return False
+    return bool(index.get("key") == key and all((path / f"{a}.npy").exists() for a in ARRAYS))
+
+
+def ensure_state_cache(mix_dir: Path, config: StepConfig,
+                       progress: Progress | None = None) -> StateCache:
+    """The state cache of MIX, built first if missing or stale."""
+    mix_dir = Path(mix_dir)
+    manifest = read_manifest(mix_dir)
+    key = state_cache_key(manifest, config)
+    path = mix_dir / STATE_CACHE_DIR
+    if not _fresh(path, key):
+        build_state_cache(mix_dir, manifest, config, key, progress or (lambda _l: None))
+    index = json.loads((path / "index.json").read_text())
+    arrays = {a: np.load(path / f"{a}.npy") for a in ARRAYS}
+    return StateCache(path, arrays, index)
+
+
+def build_state_cache(mix_dir: Path, manifest: dict[str, Any], config: StepConfig, key: str,
+                      say: Progress) -> None:
+    """Run the detector over every episode's table frames and write the step arrays."""
+    t0 = time.perf_counter()
+    parts: dict[str, list[NDArray[Any]]] = {a: [] for a in ARRAYS}
+    episodes: list[dict[str, Any]] = []
+    off = 0
+    eps = manifest["episodes"]
+    for e, ep in enumerate(eps):
+        try:
+            traj = load_trajectory(Path(ep["bag"]), depth=True)
+            steps = episode_steps(traj, config)
+        except (EpisodeLoadError, StepError) as err:
+            raise StateCacheError(str(err)) from None
+        n = len(steps.frames)
+        stage = np.zeros(n, np.int8)
+        weight = np.ones(n, np.int32)
+        for seg in ep["segments"]:
+            sel = (steps.frames >= int(seg["frame_start"])) & (steps.frames < int(seg["frame_end"]))
+            stage[sel] = STAGE_CODES[Stage(seg["stage"])]
+            weight[sel] = int(seg["repeat"])
+        for name, arr in (("obs", steps.obs), ("actions", steps.actions), ("mask", steps.mask),
+                          ("stage", stage), ("episode", np.full(n, e, np.int32)),
+                          ("weight", weight)):
+            parts[name].append(arr)
+        episodes.append({"episode_id": ep["episode_id"], "bag": ep["bag"], "kind": ep["kind"],
+                         "target": ep["target"], "instruction": ep["instruction"],
+                         "start": off, "stop": off + n,
+                         "still_fraction": round(steps.still_fraction, 4)})
+        off += n
+        say(f"state cache: {e + 1}/{len(eps)} episodes, {off} steps "
+            f"({time.perf_counter() - t0:.0f} s)")
+    path = mix_dir / STATE_CACHE_DIR
+    tmp = mix_dir / f".{STATE_CACHE_DIR}.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    try:
+        for name, arrs in parts.items():
+            np.save(tmp / f"{name}.npy", np.concatenate(arrs))
+        write_text_atomic(tmp / "index.json", dump_json({
+            "format": STATE_CACHE_FORMAT, "key": key, "steps": off, "config": config.to_dict(),
+            "obs_fields": list(OBS_FIELDS), "episodes": episodes}))
+        shutil.rmtree(path, ignore_errors=True)
+        tmp.rename(path)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    say(f"state cache: {off} steps from {len(eps)} episodes in "
+        f"{time.perf_counter() - t0:.1f} s -> {path}")

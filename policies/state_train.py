@@ -1,0 +1,299 @@
+"""Training the state + detection policy: a fixed number of optimiser steps, seeded, resumable.
+
+Every arm of an experiment trains the same number of steps whatever its data size (no confound
+between arms), with linear warm-up then cosine decay of the learning rate, and the checkpoint
+used is the final one (RUN/best.pt = the last step: a rule that does not look at which arm it
+is). Batch k is drawn from a generator seeded by (seed, k), with probability proportional to
+each step's weight (its segment's repeat count in the mixture), so a resumed run draws exactly
+the batches an uninterrupted one would. Loss: L1 on the normalised pose fields plus binary
+cross-entropy on the gripper, both masked on padding past an episode's end.
+
+Augmentation (the covariate shift of closed loop): the observed TCP position is perturbed by
+Gaussian noise and the labels are corrected by the same offset, so the policy learns to return
+to the demonstrated path instead of only following it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from torch.nn import functional
+from tqdm import tqdm
+
+from craft_ros.atomic import write_atomic, write_json_atomic
+from craft_ros.mixing.state_cache import StateCache, ensure_state_cache
+from craft_ros.mixing.states import StepConfig
+from policies.model import PolicyError
+from policies.state_policy import CONTINUOUS, StateBCPolicy, StatePolicyConfig
+from policies.tokenizer import Tokenizer
+
+STATE_FORMAT = "craft-state-policy/1"
+LAST = "last.pt"
+BEST = "best.pt"
+TRAIN_JSON = "train.json"
+LOSS_PNG = "loss.png"
+STD_FLOOR = 1e-3
+
+
+class StateTrainError(PolicyError):
+    """Training cannot start or continue as asked; names the file or setting."""
+
+
+@dataclass(frozen=True)
+class StateTrainConfig:
+    """Hyper-parameters (the same for every arm of an experiment)."""
+
+    steps: int = 6000
+    batch_size: int = 256
+    lr: float = 1e-3
+    warmup: int = 200
+    weight_decay: float = 1e-4
+    pos_noise_m: float = 0.01
+    checkpoint_every: int = 1000
+    seed: int = 0
+    val_fraction: float = 0.1
+
+    def __post_init__(self) -> None:
+        if self.steps < 1 or self.batch_size < 1 or not self.lr > 0:
+            raise StateTrainError(f"need steps >= 1, batch size >= 1, lr > 0, got {self.steps}, "
+                                  f"{self.batch_size}, {self.lr}")
+        if self.warmup < 0 or self.pos_noise_m < 0 or self.checkpoint_every < 1:
+            raise StateTrainError("need warmup >= 0, pos_noise_m >= 0, checkpoint_every >= 1")
+        if not 0 <= self.val_fraction < 0.5:
+            raise StateTrainError(f"val_fraction must be in [0, 0.5), got {self.val_fraction}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return dict(self.__dict__)
+
+
+def learning_rate(step: int, cfg: StateTrainConfig) -> float:
+    """Linear warm-up to lr, then cosine decay to 5% of it at the last step."""
+    if step < cfg.warmup:
+        return cfg.lr * (step + 1) / cfg.warmup
+    frac = (step - cfg.warmup) / max(1, cfg.steps - cfg.warmup)
+    return cfg.lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * min(frac, 1.0))))
+
+
+def _val_episodes(n: int, cfg: StateTrainConfig) -> set[int]:
+    if n < 2 or cfg.val_fraction == 0:
+        return set()
+    k = max(1, round(cfg.val_fraction * n))
+    rng = np.random.default_rng([cfg.seed, 991])
+    return {int(i) for i in rng.choice(n, min(k, n - 1), replace=False)}
+
+
+def _stats(x: NDArray[Any], axis: int) -> tuple[torch.Tensor, torch.Tensor]:
+    x64 = np.asarray(x, np.float64)
+    return (torch.tensor(x64.mean(axis=axis), dtype=torch.float32),
+            torch.tensor(np.maximum(x64.std(axis=axis), STD_FLOOR), dtype=torch.float32))
+
+
+class _Data:
+    """Training tensors of a state cache."""
+
+    def __init__(self, cache: StateCache, tokenizer: Tokenizer, rows: NDArray[np.int64]) -> None:
+        self.obs = torch.from_numpy(np.asarray(cache["obs"][rows], np.float32))
+        self.actions = torch.from_numpy(np.asarray(cache["actions"][rows], np.float32))
+        self.mask = torch.from_numpy(np.asarray(cache["mask"][rows], np.bool_))
+        episode = np.asarray(cache["episode"][rows], np.int64)
+        texts = [ep["instruction"] for ep in cache.index["episodes"]]
+        tokens = tokenizer.batch(texts)
+        self.tokens = tokens[torch.from_numpy(episode)]
+        w = np.asarray(cache["weight"][rows], np.float64) * self.mask.numpy().any(axis=1)
+        self.p = torch.from_numpy(w / w.sum()) if w.sum() > 0 else None
+
+    def __len__(self) -> int:
+        return len(self.obs)
+
+
+def _loss(model: StateBCPolicy, obs: torch.Tensor, tokens: torch.Tensor, actions: torch.Tensor,
+          mask: torch.Tensor) -> torch.Tensor:
+    out = model(obs, tokens)
+    m = mask.float()
+    denom = m.sum().clamp(min=1.0)
+    cont = (actions[..., :CONTINUOUS] - model.action_mean) / model.action_std
+    l1 = (functional.l1_loss(out[..., :CONTINUOUS], cont, reduction="none").mean(-1) * m).sum()
+    bce = (functional.binary_cross_entropy_with_logits(
+        out[..., CONTINUOUS], actions[..., CONTINUOUS], reduction="none") * m).sum()
+    return (l1 + bce) / denom
+
+
+def _perturb(obs: torch.Tensor, actions: torch.Tensor, sigma: float,
+             g: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    """Shift the observed TCP by noise; the future poses stay put, so labels shift back."""
+    if sigma <= 0:
+        return obs, actions
+    eps = torch.randn((len(obs), 3), generator=g) * sigma
+    obs = obs.clone()
+    obs[:, 0:3] += eps
+    obs[:, 13:16] -= eps  # target minus TCP
+    actions = actions.clone()
+    actions[..., 0:3] -= eps[:, None, :]
+    return obs, actions
+
+
+def _save(path: Path, payload: dict[str, Any]) -> None:
+    try:
+        write_atomic(path, lambda f: torch.save(payload, f))
+    except OSError as e:
+        raise StateTrainError(f"{path}: cannot write checkpoint: {e.strerror}") from None
+
+
+@dataclass(frozen=True)
+class StateTrainResult:
+    """Outcome of train_state."""
+
+    out_dir: Path
+    steps: int
+    train_loss: float
+    val_loss: float | None
+    wall_seconds: float
+    train_steps: int  # policy steps (samples) in the training episodes
+
+
+def train_state(mix_dir: Path, out_dir: Path, cfg: StateTrainConfig,
+                step_config: StepConfig | None = None,
+                policy_config: StatePolicyConfig | None = None, resume: bool = False,
+                progress: Callable[[str], None] | None = None,
+                show_bar: bool = True) -> StateTrainResult:
+    """Train (or resume) a state policy on MIX for cfg.steps optimiser steps."""
+    t_start = time.perf_counter()
+    say = progress or (lambda _l: None)
+    mix_dir, out_dir = Path(mix_dir), Path(out_dir)
+    last = out_dir / LAST
+    ckpt: dict[str, Any] | None = None
+    if resume and last.exists():
+        ckpt = torch.load(last, map_location="cpu", weights_only=True)
+        if ckpt.get("train_config") != cfg.to_dict():
+            raise StateTrainError(f"{last}: the run was started with other settings "
+                                  f"({ckpt.get('train_config')})")
+    elif out_dir.exists() and any(out_dir.iterdir()) and not resume:
+        raise StateTrainError(f"{out_dir}: exists already, refusing to overwrite a run "
+                              "(use --resume to continue it)")
+    steps_cfg = StepConfig.from_dict(ckpt["step_config"]) if ckpt else (step_config or StepConfig())
+    cache = ensure_state_cache(mix_dir, steps_cfg, say)
+    tokenizer = Tokenizer(ckpt["vocab"]) if ckpt else Tokenizer()
+    episodes = cache.index["episodes"]
+    val = _val_episodes(len(episodes), cfg)
+    ep_of = np.asarray(cache["episode"], np.int64)
+    train_rows = np.flatnonzero(~np.isin(ep_of, list(val)))
+    val_rows = np.flatnonzero(np.isin(ep_of, list(val)))
+    data = _Data(cache, tokenizer, train_rows)
+    if data.p is None:
+        raise StateTrainError(f"{mix_dir}: no training steps with labels")
+    val_data = _Data(cache, tokenizer, val_rows) if len(val_rows) else None
+    base = StatePolicyConfig.from_dict(ckpt["config"]) if ckpt else (
+        policy_config or StatePolicyConfig())
+    pcfg = StatePolicyConfig(**{**base.to_dict(), "chunk": steps_cfg.chunk,
+                                "vocab_size": len(tokenizer)})
+    torch.manual_seed(cfg.seed)
+    model = StateBCPolicy(pcfg)
+    if ckpt is None:
+        om, os_ = _stats(data.obs.numpy(), 0)
+        am, as_ = _stats(data.actions.numpy()[..., :CONTINUOUS], 0)
+        model.set_normalisation(om, os_, am, as_)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    start = 0
+    history: list[list[float]] = []  # [step, train loss, val loss or nan]
+    if ckpt is not None:
+        model.load_state_dict(ckpt["model"])
+        opt.load_state_dict(ckpt["optimizer"])
+        start = int(ckpt["step"])
+        history = [list(map(float, h)) for h in ckpt["history"]]
+    say(f"train: {len(data)} steps from {len(episodes) - len(val)} episodes "
+        f"({len(val_rows)} validation steps from {len(val)}), {cfg.steps} optimiser steps, "
+        f"batch {cfg.batch_size}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    meta = {"format": STATE_FORMAT, "kind": "state", "config": pcfg.to_dict(),
+            "step_config": steps_cfg.to_dict(), "train_config": cfg.to_dict(),
+            "vocab": list(tokenizer.vocab), "mix_dir": str(mix_dir.resolve()),
+            "cache_key": cache.index["key"], "obs_fields": cache.index["obs_fields"]}
+    running = float("nan")
+    bar = tqdm(total=cfg.steps, initial=start, desc="train", unit="step", disable=not show_bar,
+               leave=False)
+    model.train()
+    for step in range(start, cfg.steps):
+        g = torch.Generator().manual_seed(int(np.random.SeedSequence([cfg.seed, step])
+                                              .generate_state(1)[0]))
+        idx = torch.multinomial(data.p, cfg.batch_size, replacement=True, generator=g)
+        obs, acts = _perturb(data.obs[idx], data.actions[idx], cfg.pos_noise_m, g)
+        for group in opt.param_groups:
+            group["lr"] = learning_rate(step, cfg)
+        loss = _loss(model, obs, data.tokens[idx], acts, data.mask[idx])
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        opt.step()
+        lv = float(loss.detach())
+        running = lv if math.isnan(running) else 0.98 * running + 0.02 * lv
+        bar.update(1)
+        if (step + 1) % 50 == 0:
+            bar.set_postfix(loss=f"{running:.4f}")
+        done = step + 1
+        if done % cfg.checkpoint_every == 0 or done == cfg.steps:
+            vl = _evaluate(model, val_data)
+            history.append([done, running, float("nan") if vl is None else vl])
+            payload = {**meta, "step": done, "model": model.state_dict(),
+                       "optimizer": opt.state_dict(), "history": history}
+            _save(last, payload)
+            say(f"step {done}/{cfg.steps}: train {running:.4f}"
+                + ("" if vl is None else f" val {vl:.4f}"))
+    bar.close()
+    final = torch.load(last, map_location="cpu", weights_only=True)
+    _save(out_dir / BEST, {k: v for k, v in final.items() if k != "optimizer"})
+    wall = time.perf_counter() - t_start
+    vals = [h[2] for h in history if not math.isnan(h[2])]
+    write_json_atomic(out_dir / TRAIN_JSON, {
+        **{k: v for k, v in meta.items() if k != "vocab"}, "history": history,
+        "train_steps": len(data), "val_steps": len(val_rows), "wall_seconds": round(wall, 1),
+        "checkpoint_rule": "final step"})
+    _plot(history, out_dir / LOSS_PNG)
+    return StateTrainResult(out_dir, cfg.steps, history[-1][1] if history else float("nan"),
+                            vals[-1] if vals else None, wall, len(data))
+
+
+@torch.no_grad()
+def _evaluate(model: StateBCPolicy, data: _Data | None) -> float | None:
+    if data is None or len(data) == 0:
+        return None
+    model.eval()
+    total = 0.0
+    for a in range(0, len(data), 1024):
+        sl = slice(a, a + 1024)
+        total += float(_loss(model, data.obs[sl], data.tokens[sl], data.actions[sl],
+                             data.mask[sl])) * len(data.obs[sl])
+    model.train()
+    return total / len(data)
+
+
+def _plot(history: list[list[float]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not history:
+        return
+    h = np.array(history)
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    ax.plot(h[:, 0], h[:, 1], "o-", label="train (running)")
+    if np.isfinite(h[:, 2]).any():
+        ax.plot(h[:, 0], h[:, 2], "s-", label="validation")
+    ax.set_xlabel("optimiser step")
+    ax.set_ylabel("masked L1 + BCE")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    try:
+        write_atomic(path, lambda f: fig.savefig(f, format="png", dpi=100))
+    finally:
+        plt.close(fig)
