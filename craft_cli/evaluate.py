@@ -126,7 +126,8 @@ def read_results(results_dir: Path) -> list[dict[str, Any]]:
                          "success": bool(d.get("success")), "score": float(d.get("score") or 0),
                          "outcome": info.get("outcome", "?"), "init": info.get("init"),
                          "seed": d.get("seed"),
-                         **{k: info[k] for k in ("lift_m", "closest_m", "path_m") if k in info}})
+                         **{k: info[k] for k in ("lift_m", "closest_m", "path_m", "trial_wall_s",
+                                                 "trial_sim_s") if k in info}})
     return rows
 
 

@@ -98,7 +98,9 @@ def eval_graph(out_dir: str = "bags", checkpoint: str = "", policy_kind: str = "
     nodes += [
         NodeSpec("nodes.policy_node", "policy",
                  parameters={"checkpoint": checkpoint, "rate_hz": rate_hz}),
-        NodeSpec("nodes.evaluator_node", "evaluator", parameters=dict(evaluator)),
+        NodeSpec("nodes.evaluator_node", "evaluator", parameters={
+            **evaluator, "episode_subscribers": 1 + int(record),
+            "instruction_subscribers": 1 + int(record) + int(state)}),
     ]
     return LaunchDescription("eval", tuple(nodes))
 

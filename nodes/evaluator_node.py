@@ -13,6 +13,7 @@ import json
 import math
 import os
 import sys
+import time
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
@@ -58,6 +59,10 @@ class EvaluatorConfig:
     settle_s: float = 0.3
     recorder_timeout_s: float = 30.0
     record: bool = True  # False: no recorder in the graph, nothing waits for one
+    # Subscribers (policy, detector, recorder) that must have matched before the first trial,
+    # so that no trial starts before the graph can hear it.
+    episode_subscribers: int = 1
+    instruction_subscribers: int = 1
     results: str = ""  # JSON-lines file: one line per trial, appended and fsynced
 
     def __post_init__(self) -> None:
@@ -80,6 +85,10 @@ class EvaluatorNode(TaskManagerNode):
         """Every trial, then return (the process exits 0)."""
         cfg = self.config
         self.arm.wait_ready(60.0)
+        self.spin_until(lambda: self.pub_episode.get_subscription_count()
+                        >= cfg.episode_subscribers
+                        and self.pub_instruction.get_subscription_count()
+                        >= cfg.instruction_subscribers, 60.0, "the policy graph to connect")
         self.set_stage(Stage.IDLE)
         for i in range(cfg.trials):
             if not self.context.ok():
@@ -103,12 +112,14 @@ class EvaluatorNode(TaskManagerNode):
                                  instruction_for(target, rng),
                                  info={"init": init, "policy": cfg.policy})
         self.arm.hand_off()
+        wall0 = time.perf_counter()
         self.begin(summary)
         self.arm.resume()  # the policy takes over from here
         ee: list[tuple[float, float, float]] = []
         grip: list[float] = []
         objs: dict[str, list[tuple[float, float, float]]] = {n: [] for n in truth.object_poses()}
-        end = self.now_ns() + int(cfg.max_trial_s * 1e9)
+        start_ns = self.now_ns()
+        end = start_ns + int(cfg.max_trial_s * 1e9)
         last = 0
         placed_since: int | None = None
         while self.now_ns() < end:
@@ -131,7 +142,9 @@ class EvaluatorNode(TaskManagerNode):
         trace = TrialTrace(target, np.array(ee), np.array(grip),
                            {n: np.array(p) for n, p in objs.items()})
         score, outcome, facts = score_trial(trace)
-        info = {"outcome": outcome.value, **{k: round(v, 4) for k, v in facts.items()}}
+        info = {"outcome": outcome.value, **{k: round(v, 4) for k, v in facts.items()},
+                "trial_wall_s": round(time.perf_counter() - wall0, 3),
+                "trial_sim_s": round((self.now_ns() - start_ns) / 1e9, 3)}
         self.end(summary, outcome.value == "success", score, **info)
         if cfg.results:
             row = {**summary.to_dict(), "success": outcome.value == "success", "score": score,

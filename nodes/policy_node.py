@@ -172,7 +172,8 @@ class PolicyNode(LoopNode):
             else:
                 self.control()
         finally:
-            self.pub_progress.publish(Clock(clock=to_time(self.now_ns())))
+            if self.context.ok():
+                self.pub_progress.publish(Clock(clock=to_time(self.now_ns())))
 
     def command_gripper(self, open_: bool) -> None:
         """Publish a gripper command if it changes the state."""
@@ -196,6 +197,8 @@ class PolicyNode(LoopNode):
         target = self.tracker.update(self._detection, is_open)
         if target is None:
             return  # no detection yet: the arm holds
+        if self._k == 0:
+            self.get_logger().info(f"first action at sim time {now / 1e9:.2f} s")
         obs = state_observation(self.ee.position, self.ee.orientation, float(is_open), target)
         chunk = self.state_policy.act(obs, self.instruction)
         k = self._k

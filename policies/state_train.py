@@ -8,9 +8,14 @@ each step's weight (its segment's repeat count in the mixture), so a resumed run
 the batches an uninterrupted one would. Loss: L1 on the normalised pose fields plus binary
 cross-entropy on the gripper, both masked on padding past an episode's end.
 
-Augmentation (the covariate shift of closed loop): the observed TCP position is perturbed by
-Gaussian noise and the labels are corrected by the same offset, so the policy learns to return
-to the demonstrated path instead of only following it.
+Augmentation. (1) The covariate shift of closed loop: the observed TCP position is perturbed
+by Gaussian noise and the labels are corrected by the same offset, so the policy learns to
+return to the demonstrated path instead of only following it. (2) Translation: before the
+grasp, reaching the target depends on where the target is relative to the hand, not on where
+both are on the table; a random horizontal shift of hand and target together (labels are
+relative, so they stay) makes a few dozen demonstrations cover the table. Label steps after
+the gripper closes (the way to the box does depend on the workspace) are masked in shifted
+samples.
 """
 
 from __future__ import annotations
@@ -57,6 +62,8 @@ class StateTrainConfig:
     warmup: int = 200
     weight_decay: float = 1e-4
     pos_noise_m: float = 0.01
+    shift_m: float = 0.12  # horizontal translation augmentation before the grasp (uniform)
+    shift_fraction: float = 0.75  # of pre-grasp samples shifted
     checkpoint_every: int = 1000
     seed: int = 0
     val_fraction: float = 0.1
@@ -67,6 +74,8 @@ class StateTrainConfig:
                                   f"{self.batch_size}, {self.lr}")
         if self.warmup < 0 or self.pos_noise_m < 0 or self.checkpoint_every < 1:
             raise StateTrainError("need warmup >= 0, pos_noise_m >= 0, checkpoint_every >= 1")
+        if self.shift_m < 0 or not 0 <= self.shift_fraction <= 1:
+            raise StateTrainError("need shift_m >= 0 and shift_fraction in [0, 1]")
         if not 0 <= self.val_fraction < 0.5:
             raise StateTrainError(f"val_fraction must be in [0, 0.5), got {self.val_fraction}")
 
@@ -104,6 +113,7 @@ class _Data:
         self.obs = torch.from_numpy(np.asarray(cache["obs"][rows], np.float32))
         self.actions = torch.from_numpy(np.asarray(cache["actions"][rows], np.float32))
         self.mask = torch.from_numpy(np.asarray(cache["mask"][rows], np.bool_))
+        self.pregrasp = torch.from_numpy(np.asarray(cache["pregrasp"][rows], np.bool_))
         episode = np.asarray(cache["episode"][rows], np.int64)
         texts = [ep["instruction"] for ep in cache.index["episodes"]]
         tokens = tokenizer.batch(texts)
@@ -139,6 +149,24 @@ def _perturb(obs: torch.Tensor, actions: torch.Tensor, sigma: float,
     actions = actions.clone()
     actions[..., 0:3] -= eps[:, None, :]
     return obs, actions
+
+
+def _translate(obs: torch.Tensor, actions: torch.Tensor, mask: torch.Tensor,
+               pregrasp: torch.Tensor, cfg: StateTrainConfig,
+               g: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    """Shift hand and target together before the grasp (see the module docstring)."""
+    if cfg.shift_m <= 0 or cfg.shift_fraction <= 0:
+        return obs, mask
+    n = len(obs)
+    pick = pregrasp & (torch.rand(n, generator=g) < cfg.shift_fraction)
+    delta = (torch.rand((n, 2), generator=g) * 2 - 1) * cfg.shift_m * pick[:, None]
+    obs = obs.clone()
+    obs[:, 0:2] += delta
+    obs[:, 10:12] += delta
+    # After the close, the chunk heads for the box, which did not move: drop those labels.
+    closed = torch.cumsum((actions[..., 6] < 0.5).int(), dim=1) > 0
+    lifted = torch.cumsum(closed.int(), dim=1) > 3  # keep the close and the start of the lift
+    return obs, mask & ~(pick[:, None] & lifted)
 
 
 def _save(path: Path, payload: dict[str, Any]) -> None:
@@ -226,9 +254,10 @@ def train_state(mix_dir: Path, out_dir: Path, cfg: StateTrainConfig,
                                               .generate_state(1)[0]))
         idx = torch.multinomial(data.p, cfg.batch_size, replacement=True, generator=g)
         obs, acts = _perturb(data.obs[idx], data.actions[idx], cfg.pos_noise_m, g)
+        obs, mask = _translate(obs, acts, data.mask[idx], data.pregrasp[idx], cfg, g)
         for group in opt.param_groups:
             group["lr"] = learning_rate(step, cfg)
-        loss = _loss(model, obs, data.tokens[idx], acts, data.mask[idx])
+        loss = _loss(model, obs, data.tokens[idx], acts, mask)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)

@@ -39,6 +39,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     det.add_argument("--splits", default="test,zeroshot", help="comma-separated splits")
     det.add_argument("--out", type=Path, default=Path("bags/bench"), help="directory for JSON")
     det.set_defaults(func=run_detect)
+    ev = bsub.add_parser("eval", help="closed-loop trials per wall-minute through the ROS graph")
+    ev.add_argument("run", type=Path, help="training run directory (or a .pt checkpoint)")
+    ev.add_argument("--trials", type=int, default=20)
+    ev.add_argument("--workers", type=int, default=2)
+    ev.add_argument("--objects", default="", metavar="LIST")
+    ev.add_argument("--max-trial-s", type=float, default=15.0)
+    ev.add_argument("--with-bags", action="store_true",
+                    help="also run with a recorder (one bag per trial), side by side")
+    ev.add_argument("--out", type=Path, default=Path("bags/bench"), help="directory for JSON")
+    ev.set_defaults(func=run_eval)
     mix = bsub.add_parser("mix", help="MB/s from bags to the training cache vs raw .mcap reads")
     mix.add_argument("--full", type=Path, nargs="+", required=True, metavar="DIR")
     mix.add_argument("--srp", type=Path, nargs="*", default=[], metavar="DIR")
@@ -102,6 +112,25 @@ def run_collect(args: argparse.Namespace) -> int:
         "full_to_srp_speedup": full["wall_per_episode_s"] / srp["wall_per_episode_s"],
         "srp_to_full_in_episode_wall": srp["mean_episode_wall_s"] / full["mean_episode_wall_s"],
         "paper_speedup": 2.5})
+    return 0
+
+
+def run_eval(args: argparse.Namespace) -> int:
+    """Run the closed-loop evaluation benchmark."""
+    from craft_cli.benchmarks.eval import bench_eval
+
+    objects = tuple(o.strip() for o in args.objects.split(",") if o.strip())
+    runs = {"no_bags": bench_eval(args.run, args.trials, args.workers, objects, False,
+                                  max_trial_s=args.max_trial_s)}
+    if args.with_bags:
+        runs["bags"] = bench_eval(args.run, args.trials, args.workers, objects, True,
+                                  max_trial_s=args.max_trial_s)
+    result: dict[str, Any] = {"benchmark": "eval", "run": str(args.run), **runs,
+                              "goal_trials_per_min": 20}
+    if "bags" in runs:
+        result["bags_cost_ratio"] = round(
+            runs["no_bags"]["trials_per_min"] / runs["bags"]["trials_per_min"], 2)
+    write_result(args.out, "eval", result)
     return 0
 
 

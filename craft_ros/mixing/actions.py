@@ -1,6 +1,7 @@
 """Action labels: end-effector deltas in the base frame plus a binary gripper, in chunks.
 
-STATE (the default, the paper's better choice): next end-effector state minus the current one.
+STATE (the default, the paper's better choice): next end-effector state minus the current one,
+with the commanded gripper (the measured width only when a bag has no gripper commands).
 TARGET: the commanded pose (forward kinematics of the recorded /arm/joint_trajectory reference
 at the next frame) minus the current state, with the commanded gripper.
 Each action is [dx, dy, dz, r1, r2, r3, gripper] where r is the rotation taking the current
@@ -24,6 +25,7 @@ from craft_ros.errors import CraftError
 from craft_ros.geometry import matrix_to_quat
 from craft_ros.mixing.episodes import Trajectory
 from craft_ros.mixing.segment import gripper_closed
+from craft_ros.observation import gripper_open_command
 from msgs_py.contract import GRIPPER_OPEN_WIDTH
 
 F64 = NDArray[np.float64]
@@ -139,7 +141,8 @@ def gripper_labels(width: F64, eps: float = 0.004) -> F64:
 
 def command_labels(width_cmd: F64) -> F64:
     """Commanded gripper per frame: closed below half the open width."""
-    return np.where(width_cmd < GRIPPER_OPEN_WIDTH / 2, GRIPPER_CLOSED, GRIPPER_OPEN)
+    return np.where(gripper_open_command(width_cmd, GRIPPER_OPEN_WIDTH), GRIPPER_OPEN,
+                    GRIPPER_CLOSED)
 
 
 def chunk_actions(actions: F64, last_gripper: float, chunk: int) -> NDArray[np.float32]:
@@ -167,18 +170,20 @@ def action_labels(traj: Trajectory, config: ActionConfig | None = None,
     if n == 0:
         return np.zeros((0, config.chunk, ACTION_DIM), np.float32)
     measured = gripper_labels(traj.gripper_width, config.close_eps_m)
+    # The gripper label is what was commanded (a policy commands it too); the measured width
+    # lags the command and relaxes while holding, so it only stands in when no command exists.
+    grip = (command_labels(traj.command_width) if traj.command_width is not None
+            else measured)
     if config.mode is ActionMode.STATE:
         per = step_actions(traj.ee_pos[:-1], traj.ee_quat[:-1], traj.ee_pos[1:],
-                           traj.ee_quat[1:], measured[1:], config.rotation)
-        return chunk_actions(per, float(measured[-1]), config.chunk)
+                           traj.ee_quat[1:], grip[1:], config.rotation)
+        return chunk_actions(per, float(grip[-1]), config.chunk)
     if traj.command_q is None:
         raise ActionError(f"{traj.bag}: target-pose labels need /arm/joint_trajectory "
                           "commands, and the bag has none")
     mats = (fk or default_fk())(traj.command_q)
     cmd_pos = mats[:, :3, 3]
     cmd_quat = np.array([matrix_to_quat(m[:3, :3]) for m in mats], np.float64).reshape(n, 4)
-    grip = (command_labels(traj.command_width) if traj.command_width is not None
-            else measured)
     per = step_actions(traj.ee_pos[:-1], traj.ee_quat[:-1], cmd_pos[1:], cmd_quat[1:],
                        grip[1:], config.rotation)
     return chunk_actions(per, float(grip[-1]), config.chunk)

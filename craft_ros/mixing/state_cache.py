@@ -1,10 +1,12 @@
 """The state-policy cache of a mixture, MIX/state_cache/: policy steps of every episode.
 
 Arrays (S steps, craft_ros.mixing.states): obs (S, OBS_DIM) float32, actions (S, chunk, 7)
-float32, mask (S, chunk) bool, stage (S,) int8 (0 SRP, 1 PIP: the stage of the step's frame),
-episode (S,) int32, weight (S,) int32 (the repeat count of the frame's segment: how the mixture
-repeats PIP segments). index.json holds the episodes (id, kind, target, instruction, offsets,
-still fraction) and the key (manifest + step config hash), so a stale cache is rebuilt.
+float32, mask (S, chunk) bool, stage (S,) int8 (0 SRP, 1 PIP: the stage of the step's
+frame), episode (S,) int32, weight (S,) int32 (the repeat count of the frame's segment: how
+the mixture repeats PIP segments), pregrasp (S,) bool (the hand has not closed yet in this
+episode: what happens there is relative to the target, not to the workspace). index.json
+holds the episodes (id, kind, target, instruction, offsets, still fraction) and the key
+(manifest + step config hash), so a stale cache is rebuilt.
 """
 
 from __future__ import annotations
@@ -30,8 +32,8 @@ from craft_ros.observation import OBS_FIELDS
 from craft_ros.types import Stage
 
 STATE_CACHE_DIR = "state_cache"
-STATE_CACHE_FORMAT = "craft-state-cache/1"
-ARRAYS = ("obs", "actions", "mask", "stage", "episode", "weight")
+STATE_CACHE_FORMAT = "craft-state-cache/2"
+ARRAYS = ("obs", "actions", "mask", "stage", "episode", "weight", "pregrasp")
 
 Progress = Callable[[str], None]
 
@@ -107,9 +109,11 @@ def build_state_cache(mix_dir: Path, manifest: dict[str, Any], config: StepConfi
             sel = (steps.frames >= int(seg["frame_start"])) & (steps.frames < int(seg["frame_end"]))
             stage[sel] = STAGE_CODES[Stage(seg["stage"])]
             weight[sel] = int(seg["repeat"])
+        closed = np.flatnonzero(steps.obs[:, OBS_FIELDS.index("gripper_cmd")] < 0.5)
+        pregrasp = np.arange(n) < (closed[0] if len(closed) else n)
         for name, arr in (("obs", steps.obs), ("actions", steps.actions), ("mask", steps.mask),
                           ("stage", stage), ("episode", np.full(n, e, np.int32)),
-                          ("weight", weight)):
+                          ("weight", weight), ("pregrasp", pregrasp)):
             parts[name].append(arr)
         episodes.append({"episode_id": ep["episode_id"], "bag": ep["bag"], "kind": ep["kind"],
                          "target": ep["target"], "instruction": ep["instruction"],
