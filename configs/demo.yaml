@@ -1,15 +1,14 @@
 # `make demo`: about 15 minutes on 2 cores. Collect full-stage and SRP-only episodes of two
 # tasks, mix without and with SRP data, train both, evaluate both zero-shot.
 name: demo
-tasks: [yellow_can, red_cube]
+tasks: [yellow_can, grey_puck]
 n1: 3
 srp_ratio: 2
 arms: [wo_srp, w_srp]
-epochs: 4
-batch_size: 64
+train_steps: 3000
 eval_trials: 4
 eval_split: zeroshot
-eval_init: near
-max_trial_s: 12.0
+eval_init: random
+max_trial_s: 20.0
 workers: 2
 seed: 0

@@ -3,8 +3,7 @@ name: ci
 tasks: [yellow_can]
 n1: 2
 arms: [wo_srp, w_srp]
-epochs: 2
-batch_size: 32
+train_steps: 300
 eval_trials: 2
 eval_split: zeroshot
 eval_init: near

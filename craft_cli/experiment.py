@@ -35,9 +35,13 @@ class ExperimentConfig:
     srp_ratio: int = 2  # N2 = srp_ratio * N1 (the paper's best: 2, p_srp = 66%)
     upper_ratio: int = 3
     arms: tuple[str, ...] = ARMS
-    epochs: int = 10
-    batch_size: int = 64
+    policy: str = "state"  # state (the CPU default) or vision
+    train_steps: int = 6000  # state policy: optimiser steps, the same for every arm
+    epochs: int = 10  # vision policy
+    batch_size: int = 64  # vision policy (the state policy uses its own default, 256)
     lr: float = 1e-3
+    grasps: str = "top_down"  # full-stage demonstrations: one canonical grasp per object
+    bags: bool = False  # one bag per evaluation trial
     eval_split: Split = Split.ZEROSHOT
     eval_init: str = "near"
     eval_trials: int = 20
@@ -55,8 +59,12 @@ class ExperimentConfig:
         unknown = [a for a in self.arms if a not in ARMS]
         if unknown or not self.arms:
             raise ConfigError(f"arms must be among {', '.join(ARMS)}, got {list(self.arms)}")
-        if self.epochs < 1 or self.eval_trials < 1 or self.workers < 1:
-            raise ConfigError("need epochs, eval_trials and workers >= 1")
+        if self.epochs < 1 or self.eval_trials < 1 or self.workers < 1 or self.train_steps < 1:
+            raise ConfigError("need epochs, train_steps, eval_trials and workers >= 1")
+        if self.policy not in ("state", "vision"):
+            raise ConfigError(f"policy must be state or vision, got {self.policy!r}")
+        if self.grasps not in ("any", "top_down"):
+            raise ConfigError(f"grasps must be any or top_down, got {self.grasps!r}")
 
     @staticmethod
     def load(path: Path) -> ExperimentConfig:
@@ -105,8 +113,10 @@ def run_experiment(config: ExperimentConfig, out: Path,
     """Run (or resume) every step; returns and writes the results."""
     from craft_cli.collect import CollectConfig, collect
     from craft_cli.evaluate import EvalConfig, evaluate
+    from craft_ros.grasp_planning import GraspSelection
     from craft_ros.mixing.cache import build_cache
     from craft_ros.mixing.mix import plan_mix, write_mix
+    from policies.state_train import StateTrainConfig, train_state
     from policies.train import train
 
     t_start = time.monotonic()
@@ -127,7 +137,8 @@ def run_experiment(config: ExperimentConfig, out: Path,
             t0 = time.monotonic()
             collect(CollectConfig(mode=kind, episodes=n, out=d,
                                   seed=config.seed + base + 10_000 * ti, objects=(task,),
-                                  workers=config.workers, resume=d.exists()), echo=echo)
+                                  workers=config.workers, resume=d.exists(),
+                                  grasps=GraspSelection(config.grasps)), echo=echo)
             timings[f"collect_{kind.value}_{task}"] = time.monotonic() - t0
     results: dict[str, Any] = {"config": asdict(config), "arms": {}}
     for arm in config.arms:
@@ -142,13 +153,21 @@ def run_experiment(config: ExperimentConfig, out: Path,
                             n1, n2, seed=config.seed, per_task=True,
                             report=lambda line: _log(echo, line))
             write_mix(plan, mix_dir)
-            build_cache(mix_dir, progress=lambda line: _log(echo, line))
-        # 3. Train.
+            if config.policy == "vision":
+                build_cache(mix_dir, progress=lambda line: _log(echo, line))
+        # 3. Train (the state policy: the same number of optimiser steps in every arm).
         if not (run_dir / "best.pt").exists():
-            _log(echo, f"{arm}: training {config.epochs} epochs")
             t0 = time.monotonic()
-            train(mix_dir, run_dir, epochs=config.epochs, resume=run_dir.exists(),
-                  seed=config.seed, batch_size=config.batch_size, lr=config.lr)
+            if config.policy == "state":
+                _log(echo, f"{arm}: training {config.train_steps} steps")
+                train_state(mix_dir, run_dir,
+                            StateTrainConfig(steps=config.train_steps, seed=config.seed),
+                            resume=run_dir.exists(), progress=lambda line: _log(echo, line),
+                            show_bar=False)
+            else:
+                _log(echo, f"{arm}: training {config.epochs} epochs")
+                train(mix_dir, run_dir, epochs=config.epochs, resume=run_dir.exists(),
+                      seed=config.seed, batch_size=config.batch_size, lr=config.lr)
             timings[f"train_{arm}"] = time.monotonic() - t0
         # 4. Evaluate.
         if not (eval_dir / "eval_report.json").exists():
@@ -157,7 +176,7 @@ def run_experiment(config: ExperimentConfig, out: Path,
             evaluate(EvalConfig(run=run_dir, split=config.eval_split, init=config.eval_init,
                                 trials=config.eval_trials, out=eval_dir, seed=config.seed,
                                 objects=config.tasks, workers=config.workers,
-                                max_trial_s=config.max_trial_s), echo=echo)
+                                max_trial_s=config.max_trial_s, bags=config.bags), echo=echo)
             timings[f"eval_{arm}"] = time.monotonic() - t0
         report = json.loads((eval_dir / "eval_report.json").read_text())
         results["arms"][arm] = {

@@ -87,6 +87,8 @@ def eval_graph(out_dir: str = "bags", checkpoint: str = "", policy_kind: str = "
     sim_params: dict[str, object] = {"policy_lead_s": round(1.0 / rate_hz + 1 / 240, 6)}
     if state:
         sim_params |= {"cameras": ["table"], "camera_hz": round(rate_hz)}
+    if not near:  # nothing watches trajectories step by step: state and clock at 60 Hz do
+        sim_params |= {"clock_hz": 60, "joint_state_hz": 60}
     nodes = [NodeSpec(sim.module, sim.name, parameter_files=sim.parameter_files,
                       parameters=sim_params, use_sim_time=False)]
     if record:

@@ -47,6 +47,8 @@ class SimNodeConfig:
     physics_hz: int = param(240, "physics steps per sim second", lo=1, hi=10_000)
     joint_state_hz: int = param(120, "/joint_states rate (Hz); must divide physics_hz",
                                 lo=1, hi=10_000)
+    clock_hz: int = param(0, "/clock rate (Hz); 0 = every physics step; must divide physics_hz",
+                          lo=0, hi=10_000)
     camera_hz: int = param(30, "camera frame rate (Hz); must divide physics_hz", lo=1, hi=1000)
     cameras_enabled: bool = param(True, "render and publish the cameras")
     cameras: tuple[str, ...] = param(("table", "wrist"),
@@ -72,8 +74,8 @@ class SimNodeConfig:
         for name in ("physics_hz", "joint_state_hz", "camera_hz"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("joint_state_hz", "camera_hz"):
-            if self.physics_hz % getattr(self, name):
+        for name in ("joint_state_hz", "camera_hz", "clock_hz"):
+            if getattr(self, name) and self.physics_hz % getattr(self, name):
                 raise ConfigError(
                     f"{name}={getattr(self, name)} must divide physics_hz={self.physics_hz}")
         leads = (self.recorder_lead_s, self.policy_lead_s, self.motion_lead_s)
@@ -242,8 +244,9 @@ class SimNode(Node):
         self.timing["physics"] += time.perf_counter() - t0
         self.now_ns += self.step_ns
         now = self.now_ns
-        self.pub_clock.publish(Clock(clock=m.to_time(now)))
         step = world.steps
+        if not cfg.clock_hz or step % (cfg.physics_hz // cfg.clock_hz) == 0:
+            self.pub_clock.publish(Clock(clock=m.to_time(now)))
         if step % (cfg.physics_hz // cfg.joint_state_hz) == 0:
             j = world.joints()
             self.pub_joints.publish(m.joint_state(c.JOINT_NAMES, j.position, j.velocity,
