@@ -8,14 +8,15 @@ each step's weight (its segment's repeat count in the mixture), so a resumed run
 the batches an uninterrupted one would. Loss: L1 on the normalised pose fields plus binary
 cross-entropy on the gripper, both masked on padding past an episode's end.
 
-Augmentation. (1) The covariate shift of closed loop: the observed TCP position is perturbed
-by Gaussian noise and the labels are corrected by the same offset, so the policy learns to
-return to the demonstrated path instead of only following it. (2) Translation: before the
-grasp, reaching the target depends on where the target is relative to the hand, not on where
-both are on the table; a random horizontal shift of hand and target together (labels are
-relative, so they stay) makes a few dozen demonstrations cover the table. Label steps after
-the gripper closes (the way to the box does depend on the workspace) are masked in shifted
-samples.
+Augmentation. (0) Half the instruction's words are dropped in each sample, so that no
+episode's template can serve as a key to memorise its trajectory. (1) The covariate shift of
+closed loop: the observed TCP position is perturbed by Gaussian noise and the labels are
+corrected by the same offset, so the policy learns to return to the demonstrated path instead
+of only following it. (2) Translation: before the grasp, reaching the target depends on where
+the target is relative to the hand, not on where both are on the table; a random horizontal
+shift of hand and target together (labels are relative, so they stay) makes a few dozen
+demonstrations cover the table. Label steps after the gripper closes (the way to the box does
+depend on the workspace) are masked in shifted samples.
 """
 
 from __future__ import annotations
@@ -38,9 +39,10 @@ from craft_ros.mixing.state_cache import StateCache, ensure_state_cache
 from craft_ros.mixing.states import StepConfig
 from policies.model import PolicyError
 from policies.state_policy import CONTINUOUS, StateBCPolicy, StatePolicyConfig
-from policies.tokenizer import Tokenizer
+from policies.tokenizer import PAD_ID, Tokenizer
 
 STATE_FORMAT = "craft-state-policy/1"
+CHECKPOINTS = "checkpoints"
 LAST = "last.pt"
 BEST = "best.pt"
 TRAIN_JSON = "train.json"
@@ -64,6 +66,7 @@ class StateTrainConfig:
     pos_noise_m: float = 0.01
     shift_m: float = 0.12  # horizontal translation augmentation before the grasp (uniform)
     shift_fraction: float = 0.75  # of pre-grasp samples shifted
+    word_dropout: float = 0.5  # instruction words dropped per sample: no template as a key
     checkpoint_every: int = 1000
     seed: int = 0
     val_fraction: float = 0.1
@@ -74,8 +77,10 @@ class StateTrainConfig:
                                   f"{self.batch_size}, {self.lr}")
         if self.warmup < 0 or self.pos_noise_m < 0 or self.checkpoint_every < 1:
             raise StateTrainError("need warmup >= 0, pos_noise_m >= 0, checkpoint_every >= 1")
-        if self.shift_m < 0 or not 0 <= self.shift_fraction <= 1:
-            raise StateTrainError("need shift_m >= 0 and shift_fraction in [0, 1]")
+        if self.shift_m < 0 or not 0 <= self.shift_fraction <= 1 \
+                or not 0 <= self.word_dropout < 1:
+            raise StateTrainError("need shift_m >= 0, shift_fraction in [0, 1] and "
+                                  "word_dropout in [0, 1)")
         if not 0 <= self.val_fraction < 0.5:
             raise StateTrainError(f"val_fraction must be in [0, 0.5), got {self.val_fraction}")
 
@@ -257,7 +262,11 @@ def train_state(mix_dir: Path, out_dir: Path, cfg: StateTrainConfig,
         obs, mask = _translate(obs, acts, data.mask[idx], data.pregrasp[idx], cfg, g)
         for group in opt.param_groups:
             group["lr"] = learning_rate(step, cfg)
-        loss = _loss(model, obs, data.tokens[idx], acts, mask)
+        tokens = data.tokens[idx]
+        if cfg.word_dropout > 0:
+            drop = torch.rand(tokens.shape, generator=g) < cfg.word_dropout
+            tokens = tokens.masked_fill(drop, PAD_ID)
+        loss = _loss(model, obs, tokens, acts, mask)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -273,6 +282,8 @@ def train_state(mix_dir: Path, out_dir: Path, cfg: StateTrainConfig,
             history.append([done, running, float("nan") if vl is None else vl])
             payload = {**meta, "step": done, "model": model.state_dict(),
                        "optimizer": opt.state_dict(), "history": history}
+            (out_dir / CHECKPOINTS).mkdir(exist_ok=True)
+            _save(out_dir / CHECKPOINTS / f"step_{done:06d}.pt", payload)
             _save(last, payload)
             say(f"step {done}/{cfg.steps}: train {running:.4f}"
                 + ("" if vl is None else f" val {vl:.4f}"))

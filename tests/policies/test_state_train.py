@@ -1,0 +1,118 @@
+"""The state + detection policy on real recorded bags: the state cache (the detector run over
+the table frames), fixed-step training, exact resume, runtime and the CLI."""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from craft_ros.mixing.cache import CacheConfig
+from craft_ros.mixing.mix import plan_mix, write_mix
+from craft_ros.mixing.state_cache import ensure_state_cache
+from craft_ros.mixing.states import StepConfig
+from craft_ros.observation import OBS_DIM
+from launch_py.graphs import record_graph
+from policies.runtime import (
+    CheckpointError,
+    PolicyInputError,
+    checkpoint_kind,
+    load_state_policy,
+)
+from policies.state_train import StateTrainConfig, StateTrainError, train_state
+from tests.conftest import craft_inprocess
+from tests.craft_ros.mixing.bagmaker import move_bags, running
+
+pytestmark = pytest.mark.graph
+
+CFG = StateTrainConfig(steps=40, batch_size=32, checkpoint_every=20, warmup=5, seed=3)
+STEPS = StepConfig(stride=2, chunk=4)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_thread() -> Iterator[None]:
+    saved = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(saved)
+
+
+@pytest.fixture(scope="module")
+def mix(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Three full-stage episodes (the arm moves, the gripper closes and opens)."""
+    root = tmp_path_factory.mktemp("statebags")
+    with running(record_graph(str(root / "rec")), root / "logs") as task:
+        a = task.objects()[0]
+        for i, delta in enumerate((0.3, -0.3, 0.2)):
+            task.full_episode(f"full_{i}", a, srp=0.4, pip=0.4, after=0.3, delta=delta)
+    move_bags(root / "rec", root / "full", ["full_0", "full_1", "full_2"])
+    plan = plan_mix([root / "full"], [], 3, 0, seed=0, cache=CacheConfig((32, 32)))
+    return write_mix(plan, root / "mix")
+
+
+def test_state_cache_runs_the_detector_and_labels_steps(mix: Path) -> None:
+    cache = ensure_state_cache(mix, STEPS)
+    obs, acts, mask = cache["obs"], cache["actions"], cache["mask"]
+    assert obs.shape[1] == OBS_DIM
+    assert acts.shape[1:] == (STEPS.chunk, 7)
+    assert mask.shape == acts.shape[:2]
+    assert len(cache.index["episodes"]) == 3
+    assert np.isfinite(obs).all()
+    # Each episode opens with the hand open and, somewhere, a label to close.
+    assert (obs[:, 9] == 1).any()
+    assert (acts[..., 6] == 0).any()
+    assert not mask[-1].any()  # an episode's last step has nothing ahead
+    assert cache["pregrasp"].any()
+    assert ensure_state_cache(mix, STEPS).index["key"] == cache.index["key"]  # fresh: reused
+
+
+def test_training_is_seeded_and_refuses_to_overwrite(mix: Path, tmp_path: Path) -> None:
+    full = train_state(mix, tmp_path / "full", CFG, STEPS, show_bar=False)
+    assert full.steps == 40
+    assert (tmp_path / "full" / "loss.png").read_bytes()[:4] == b"\x89PNG"
+    again = tmp_path / "again"
+    train_state(mix, again, CFG, STEPS, show_bar=False)
+    a = torch.load(tmp_path / "full" / "best.pt", weights_only=True)["model"]
+    b = torch.load(again / "best.pt", weights_only=True)["model"]
+    assert all(torch.equal(a[k], b[k]) for k in a)  # same seed, same batches, same weights
+    with pytest.raises(StateTrainError, match="refusing to overwrite"):
+        train_state(mix, tmp_path / "full", CFG, STEPS, show_bar=False)
+    with pytest.raises(StateTrainError, match="other settings"):
+        train_state(mix, tmp_path / "full", StateTrainConfig(**{**CFG.to_dict(), "lr": 0.5}),
+                    STEPS, resume=True, show_bar=False)
+
+
+def test_resume_from_a_mid_run_checkpoint_matches(mix: Path, tmp_path: Path) -> None:
+    ref = tmp_path / "ref"
+    train_state(mix, ref, CFG, STEPS, show_bar=False)
+    assert sorted(p.name for p in (ref / "checkpoints").iterdir()) == [
+        "step_000020.pt", "step_000040.pt"]
+    # A run that stopped after its step-20 checkpoint, resumed.
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    shutil.copy(ref / "checkpoints" / "step_000020.pt", cut / "last.pt")
+    train_state(mix, cut, CFG, STEPS, resume=True, show_bar=False)
+    a = torch.load(ref / "best.pt", weights_only=True)["model"]
+    b = torch.load(cut / "best.pt", weights_only=True)["model"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_runtime_and_cli(mix: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = craft_inprocess(capsys, "train", mix, "--out", tmp_path / "run",
+                                     "--policy", "state", "--steps", 30)
+    assert code == 0, err
+    assert "trained 30 steps" in out
+    assert checkpoint_kind(tmp_path / "run") == "state"
+    policy = load_state_policy(tmp_path / "run")
+    chunk = policy.act(np.zeros(OBS_DIM), "pick up the red cube")
+    assert chunk.shape == (policy.chunk, 7)
+    assert ((chunk[:, 6] >= 0) & (chunk[:, 6] <= 1)).all()
+    with pytest.raises(PolicyInputError, match="observation must be"):
+        policy.act(np.zeros(3), "x")
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="not a readable checkpoint"):
+        load_state_policy(tmp_path / "junk.pt")
