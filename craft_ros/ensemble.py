@@ -2,9 +2,12 @@
 
 At every control step k the policy predicts the TCP pose of steps k+1 .. k+chunk (relative to
 the pose at k). `TemporalEnsembler` turns each prediction into absolute poses and, for a step
-s, averages every prediction made for s so far with weights exp(-m * age_rank) (the oldest
-prediction weighs most, as in ACT; m = 0 averages uniformly); the gripper's probability of
-open is averaged the same way. `GripperWait` holds the arm after a gripper command until the
+s, averages the predictions made for s by the last `window` steps with weights
+exp(-m * age_rank) (the oldest weighs most, as in ACT; m = 0 averages uniformly). The window
+matters because the arm lags its commands: a pose predicted many steps ago, for a hand that
+was meant to be further along by now, pulls it back. For the same reason the gripper follows
+the same window: a close predicted a second ago for "now" would fire before the hand
+arrives. `GripperWait` holds the arm after a gripper command until the
 fingers stop moving, which is what the training data shows (still frames while the gripper
 acts are dropped from it) and what a real gripper action does.
 """
@@ -35,6 +38,7 @@ class TemporalEnsembler:
     """Absolute predictions per future step, averaged on demand."""
 
     m: float = 0.01
+    window: int = 4
     _pred: dict[int, list[tuple[int, F64, F64, float]]] = field(default_factory=dict)
 
     def add(self, step: int, position: ArrayLike, quat: ArrayLike, chunk: ArrayLike) -> None:
@@ -52,7 +56,7 @@ class TemporalEnsembler:
 
     def target(self, step: int) -> PoseTarget | None:
         """The ensembled target of `step`, None without predictions for it."""
-        preds = self._pred.get(step)
+        preds = [p for p in self._pred.get(step, []) if step - p[0] <= self.window]
         if not preds:
             return None
         preds = sorted(preds, key=lambda p: p[0])  # oldest first

@@ -62,6 +62,7 @@ class PolicyNodeConfig:
     max_step_m: float = 0.03  # vision: per commanded chunk, for safety
     horizon: int = 2  # state: ensembled steps per commanded trajectory; vision: 0 = chunk
     ensemble_m: float = 0.01  # temporal ensembling weight decay (0 = uniform)
+    ensemble_window: int = 4  # predictions of the last this many steps are ensembled
 
     def __post_init__(self) -> None:
         if not self.checkpoint:
@@ -70,8 +71,8 @@ class PolicyNodeConfig:
             raise ConfigError(f"checkpoint {self.checkpoint} does not exist")
         if not 1 <= self.rate_hz <= 240 or self.max_step_m <= 0 or self.horizon < 0:
             raise ConfigError("need rate_hz in [1, 240], max_step_m > 0 and horizon >= 0")
-        if self.ensemble_m < 0:
-            raise ConfigError(f"ensemble_m must be >= 0, got {self.ensemble_m}")
+        if self.ensemble_m < 0 or self.ensemble_window < 1:
+            raise ConfigError("need ensemble_m >= 0 and ensemble_window >= 1")
 
 
 class PolicyNode(LoopNode):
@@ -111,7 +112,7 @@ class PolicyNode(LoopNode):
         self.ik = IKOptions(n_seeds=0, max_iterations=40)
         self._gripper_open: bool | None = None
         self.tracker = TargetTracker()
-        self.ensembler = TemporalEnsembler(self.config.ensemble_m)
+        self.ensembler = TemporalEnsembler(self.config.ensemble_m, self.config.ensemble_window)
         self.wait = GripperWait()
         self._detection: tuple[float, float, float] | None = None
         self._k = 0
@@ -206,7 +207,7 @@ class PolicyNode(LoopNode):
         self.ensembler.add(k, self.ee.position, self.ee.orientation, chunk)
         nxt = self.ensembler.target(k + 1)
         assert nxt is not None
-        want_open = gripper_decision(is_open, nxt.p_open)
+        want_open = gripper_decision(is_open, nxt.p_open, band=0.05)
         if want_open != is_open:
             self.command_gripper(want_open)
             self.hold(q[:7])

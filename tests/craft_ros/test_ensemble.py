@@ -67,3 +67,14 @@ def test_wait_until_the_fingers_settle_or_timeout() -> None:
     assert not w.update(int(0.3e9), 0.0601)  # settled
     w.start(0, 0.08)
     assert not w.update(int(1.1e9), 0.0)  # moving, but the timeout passed
+
+
+def test_window_drops_stale_predictions() -> None:
+    e = TemporalEnsembler(m=0.0, window=2)
+    q = np.array([0, 0, 0, 1.0])
+    e.add(0, np.zeros(3), q, chunk(0.01, n=6))  # predicts steps 1..6
+    e.add(3, np.array([0.1, 0, 0]), q, chunk(0.0, n=6))  # predicts steps 4..9 at x = 0.1
+    t = e.target(4)
+    assert t is not None
+    assert t.votes == 1  # step 0's prediction for step 4 is older than the window
+    np.testing.assert_allclose(t.position, [0.1, 0, 0])
