@@ -13,10 +13,13 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import shutil
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +30,7 @@ from craft_ros.atomic import dump_json, write_text_atomic
 from craft_ros.errors import CraftError
 from craft_ros.mixing.episodes import STAGE_CODES, EpisodeLoadError, load_trajectory
 from craft_ros.mixing.manifest import read_manifest
-from craft_ros.mixing.states import StepConfig, StepError, episode_steps
+from craft_ros.mixing.states import EpisodeSteps, StepConfig, StepError, episode_steps
 from craft_ros.observation import OBS_FIELDS
 from craft_ros.types import Stage
 
@@ -88,20 +91,37 @@ def ensure_state_cache(mix_dir: Path, config: StepConfig,
     return StateCache(path, arrays, index)
 
 
+def _progress(results: Iterator[EpisodeSteps | str], eps: list[dict[str, Any]],
+              say: Progress, t0: float) -> Iterator[EpisodeSteps]:
+    for e, r in enumerate(results):
+        if isinstance(r, str):
+            raise StateCacheError(r)
+        say(f"state cache: {e + 1}/{len(eps)} episodes ({time.perf_counter() - t0:.0f} s)")
+        yield r
+
+
+def _steps_of(bag: str, config: StepConfig) -> EpisodeSteps | str:
+    """One episode's steps, or the one-line reason it has none (runs in a worker process)."""
+    try:
+        return episode_steps(load_trajectory(Path(bag), depth=True), config)
+    except (EpisodeLoadError, StepError) as err:
+        return str(err)
+
+
 def build_state_cache(mix_dir: Path, manifest: dict[str, Any], config: StepConfig, key: str,
-                      say: Progress) -> None:
-    """Run the detector over every episode's table frames and write the step arrays."""
+                      say: Progress, workers: int | None = None) -> None:
+    """Run the detector over every episode's table frames (episodes in parallel processes,
+    one per core by default) and write the step arrays."""
     t0 = time.perf_counter()
     parts: dict[str, list[NDArray[Any]]] = {a: [] for a in ARRAYS}
     episodes: list[dict[str, Any]] = []
     off = 0
     eps = manifest["episodes"]
-    for e, ep in enumerate(eps):
-        try:
-            traj = load_trajectory(Path(ep["bag"]), depth=True)
-            steps = episode_steps(traj, config)
-        except (EpisodeLoadError, StepError) as err:
-            raise StateCacheError(str(err)) from None
+    n_workers = max(1, min(workers or os.cpu_count() or 1, len(eps)))
+    with ProcessPoolExecutor(n_workers, mp_context=get_context("spawn")) as pool:
+        results = pool.map(_steps_of, [ep["bag"] for ep in eps], [config] * len(eps))
+        done = list(_progress(results, eps, say, t0))
+    for e, (ep, steps) in enumerate(zip(eps, done, strict=True)):
         n = len(steps.frames)
         stage = np.zeros(n, np.int8)
         weight = np.ones(n, np.int32)
@@ -120,8 +140,6 @@ def build_state_cache(mix_dir: Path, manifest: dict[str, Any], config: StepConfi
                          "start": off, "stop": off + n,
                          "still_fraction": round(steps.still_fraction, 4)})
         off += n
-        say(f"state cache: {e + 1}/{len(eps)} episodes, {off} steps "
-            f"({time.perf_counter() - t0:.0f} s)")
     path = mix_dir / STATE_CACHE_DIR
     tmp = mix_dir / f".{STATE_CACHE_DIR}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
