@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from craft_ros.bags.reader import verify_bag
+from craft_ros.evaluation import Outcome
 
 pytestmark = pytest.mark.graph
 
@@ -39,8 +39,12 @@ def test_miniature_experiment_end_to_end(tmp_path):
         assert (out / "runs" / arm / "loss.png").is_file()
         report = json.loads((out / "eval" / arm / "eval_report.json").read_text())
         assert len(report["trials"]) == 2
+        assert report["policy_kind"] == "state"
+        assert report["bags"] is False  # experiments record no trial bags unless asked
         for trial in report["trials"]:
-            assert verify_bag(out / "eval" / arm / trial["bag"]).ok
+            assert trial["episode_id"].startswith("eval_zeroshot_")
+            assert trial["outcome"] in {o.value for o in Outcome}
+            assert trial["trial_sim_s"] > 0
     assert (out / "success.png").is_file()
     assert "| w/ SRP | 2 | 4 | 0.67 |" in (out / "results.md").read_text()
     assert "w/ SRP" in result.stdout
