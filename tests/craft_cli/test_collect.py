@@ -14,7 +14,7 @@ from craft_ros.bags.reader import verify_bag
 from craft_ros.mixing.stillness import StillStats, bag_still_stats
 from craft_ros.types import Stage
 
-pytestmark = pytest.mark.graph
+pytestmark = [pytest.mark.graph, pytest.mark.timeout(900)]  # 2-3 episodes per test
 
 CRAFT = [sys.executable, "-c", "from craft_cli.main import main; main()"]
 
