@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial.transform import Rotation
+
+from craft_ros.rotations import quat_multiply, rotvec_to_quat
 
 F64 = NDArray[np.float64]
 
@@ -46,9 +47,8 @@ class TemporalEnsembler:
         steps step+1.., rotation vector, P(open))."""
         c = np.asarray(chunk, np.float64)
         p0 = np.asarray(position, np.float64)
-        r0 = Rotation.from_quat(np.asarray(quat, np.float64))
         pos = p0 + c[:, :3]
-        quats = (Rotation.from_rotvec(c[:, 3:6]) * r0).as_quat()
+        quats = quat_multiply(rotvec_to_quat(c[:, 3:6]), np.asarray(quat, np.float64))
         for j in range(len(c)):
             self._pred.setdefault(step + 1 + j, []).append((step, pos[j], quats[j], c[j, 6]))
         for s in [s for s in self._pred if s <= step]:

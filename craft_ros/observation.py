@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial.transform import Rotation
+
+from craft_ros.rotations import quat_to_matrix
 
 F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
@@ -36,8 +37,7 @@ def state_observation(ee_pos: ArrayLike, ee_quat: ArrayLike, gripper_open: Array
     quat = np.asarray(ee_quat, np.float64)
     grip = np.asarray(gripper_open, np.float64)
     tgt = np.asarray(target, np.float64)
-    lead = pos.shape[:-1]
-    mats = Rotation.from_quat(quat.reshape(-1, 4)).as_matrix().reshape(*lead, 3, 3)
+    mats = quat_to_matrix(quat)
     rot6 = np.concatenate([mats[..., :, 0], mats[..., :, 1]], axis=-1)
     out = np.concatenate([pos, rot6, grip[..., None], tgt, tgt - pos], axis=-1)
     return out.astype(np.float32)

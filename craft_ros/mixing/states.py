@@ -24,13 +24,13 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from craft_ros.catalog import get_object
 from craft_ros.errors import CraftError
 from craft_ros.mixing.episodes import Trajectory
 from craft_ros.observation import TargetTracker, gripper_open_command, state_observation
 from craft_ros.perception import ColourGeometryDetector, Detection, TargetDetector
+from craft_ros.rotations import quat_angle, quat_conjugate, quat_multiply, quat_to_rotvec
 from msgs_py.contract import GRIPPER_OPEN_WIDTH
 
 F64 = NDArray[np.float64]
@@ -97,8 +97,7 @@ def acting_frames(pos: F64, quat: F64, grip_open: NDArray[np.bool_],
     if n < 2:
         return keep
     moved = np.linalg.norm(np.diff(pos, axis=0), axis=1) >= config.still_m
-    rel = Rotation.from_quat(quat[1:]) * Rotation.from_quat(quat[:-1]).inv()
-    turned = rel.magnitude() >= math.radians(config.still_deg)
+    turned = quat_angle(quat[:-1], quat[1:]) >= math.radians(config.still_deg)
     changed = grip_open[1:] != grip_open[:-1]
     keep[:-1] = moved | turned | changed
     return keep
@@ -133,9 +132,7 @@ def chunk_labels(pos: F64, quat: F64, grip_open: NDArray[np.bool_], steps: NDArr
     fut = steps[np.minimum(j, n - 1)]  # (n, chunk) frame of each future step
     cur = steps[:, None].repeat(chunk, axis=1)
     dpos = pos[fut] - pos[cur]
-    r_fut = Rotation.from_quat(quat[fut.reshape(-1)])
-    r_cur = Rotation.from_quat(quat[cur.reshape(-1)])
-    drot = (r_fut * r_cur.inv()).as_rotvec().reshape(n, chunk, 3)
+    drot = quat_to_rotvec(quat_multiply(quat[fut], quat_conjugate(quat[cur])))
     grip = grip_open[fut].astype(np.float64)[..., None]
     return np.concatenate([dpos, drot, grip], axis=-1).astype(np.float32), mask
 
