@@ -5,8 +5,10 @@ float32, mask (S, chunk) bool, stage (S,) int8 (0 SRP, 1 PIP: the stage of the s
 frame), episode (S,) int32, weight (S,) int32 (the repeat count of the frame's segment: how
 the mixture repeats PIP segments), pregrasp (S,) bool (the hand has not closed yet in this
 episode: what happens there is relative to the target, not to the workspace). index.json
-holds the episodes (id, kind, target, instruction, offsets, still fraction) and the key
-(manifest + step config hash), so a stale cache is rebuilt.
+holds the episodes (id, kind, target, instruction, offsets, still fraction), the episodes
+skipped with the reason (the detector never found the target, say: one bad bag does not stop
+a build, and the count is kept), and the key (manifest + step config hash), so a stale cache
+is rebuilt.
 """
 
 from __future__ import annotations
@@ -92,10 +94,10 @@ def ensure_state_cache(mix_dir: Path, config: StepConfig,
 
 
 def _progress(results: Iterator[EpisodeSteps | str], eps: list[dict[str, Any]],
-              say: Progress, t0: float) -> Iterator[EpisodeSteps]:
+              say: Progress, t0: float) -> Iterator[EpisodeSteps | str]:
     for e, r in enumerate(results):
         if isinstance(r, str):
-            raise StateCacheError(r)
+            say(f"state cache: skipped {r}")
         say(f"state cache: {e + 1}/{len(eps)} episodes ({time.perf_counter() - t0:.0f} s)")
         yield r
 
@@ -121,7 +123,13 @@ def build_state_cache(mix_dir: Path, manifest: dict[str, Any], config: StepConfi
     with ProcessPoolExecutor(n_workers, mp_context=get_context("spawn")) as pool:
         results = pool.map(_steps_of, [ep["bag"] for ep in eps], [config] * len(eps))
         done = list(_progress(results, eps, say, t0))
+    skipped = [{"episode_id": ep["episode_id"], "reason": r}
+                for ep, r in zip(eps, done, strict=True) if isinstance(r, str)]
+    if len(skipped) == len(eps):
+        raise StateCacheError(f"no usable episode in {mix_dir}: {skipped[0]['reason']}")
     for e, (ep, steps) in enumerate(zip(eps, done, strict=True)):
+        if isinstance(steps, str):
+            continue
         n = len(steps.frames)
         stage = np.zeros(n, np.int8)
         weight = np.ones(n, np.int32)
@@ -132,7 +140,7 @@ def build_state_cache(mix_dir: Path, manifest: dict[str, Any], config: StepConfi
         closed = np.flatnonzero(steps.obs[:, OBS_FIELDS.index("gripper_cmd")] < 0.5)
         pregrasp = np.arange(n) < (closed[0] if len(closed) else n)
         for name, arr in (("obs", steps.obs), ("actions", steps.actions), ("mask", steps.mask),
-                          ("stage", stage), ("episode", np.full(n, e, np.int32)),
+                          ("stage", stage), ("episode", np.full(n, len(episodes), np.int32)),
                           ("weight", weight), ("pregrasp", pregrasp)):
             parts[name].append(arr)
         episodes.append({"episode_id": ep["episode_id"], "bag": ep["bag"], "kind": ep["kind"],
@@ -149,7 +157,7 @@ def build_state_cache(mix_dir: Path, manifest: dict[str, Any], config: StepConfi
             np.save(tmp / f"{name}.npy", np.concatenate(arrs))
         write_text_atomic(tmp / "index.json", dump_json({
             "format": STATE_CACHE_FORMAT, "key": key, "steps": off, "config": config.to_dict(),
-            "obs_fields": list(OBS_FIELDS), "episodes": episodes}))
+            "obs_fields": list(OBS_FIELDS), "episodes": episodes, "skipped": skipped}))
         shutil.rmtree(path, ignore_errors=True)
         tmp.rename(path)
     finally:
