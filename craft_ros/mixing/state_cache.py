@@ -127,7 +127,7 @@ def build_state_cache(mix_dir: Path, manifest: dict[str, Any], config: StepConfi
                 for ep, r in zip(eps, done, strict=True) if isinstance(r, str)]
     if len(skipped) == len(eps):
         raise StateCacheError(f"no usable episode in {mix_dir}: {skipped[0]['reason']}")
-    for e, (ep, steps) in enumerate(zip(eps, done, strict=True)):
+    for ep, steps in zip(eps, done, strict=True):
         if isinstance(steps, str):
             continue
         n = len(steps.frames)
