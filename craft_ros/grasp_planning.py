@@ -212,6 +212,10 @@ def grasp_approaches(
         order = np.concatenate([rng.permutation(candidates[down]),
                                 rng.permutation(candidates[~down])])[:max_candidates]
     q0 = np.asarray(q_start, dtype=np.float64)
+    # Random IK restarts draw as many numbers as convergence takes, which depends on the
+    # measured start joints; dT gets its own stream so that the same seed gives the same
+    # offsets (and the same plan) even when IK converges a few iterations apart.
+    offset_rng = np.random.default_rng(int(rng.integers(0, 2**63 - 1)))
     for idx in order:
         g = Pose.from_matrix(poses[idx])
         try:
@@ -219,7 +223,7 @@ def grasp_approaches(
         except IKError:
             counts["no IK or collision at g"] += 1
             continue
-        dt = sample_offset(rng, ranges)
+        dt = sample_offset(offset_rng, ranges)
         g_app = g * dt
         try:
             qa = solve_ik(g_app, qg, rng, ik, accept=free_checker.is_valid)

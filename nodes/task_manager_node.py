@@ -270,6 +270,11 @@ class TaskManagerNode(LoopNode):
             f"done: {self.counts['episodes']} episodes, {self.counts['succeeded']} succeeded, "
             f"{self.counts['discarded']} discarded, {self.counts['no_grasp']} without a grasp")
 
+    def instruction_rng(self, seed: int) -> np.random.Generator:
+        """The instruction's own stream: the same seed says the same words whatever planning
+        drew before."""
+        return np.random.default_rng([seed, self.config.split.stream, 11])
+
     def episode_id(self, seed: int, retry: int = 0) -> str:
         """Id (and bag name) of a retry at a scene, in this run's attempt at it."""
         return episode_id(self.config.episode_prefix, self.config.split, seed,
@@ -307,7 +312,7 @@ class TaskManagerNode(LoopNode):
                 self.get_logger().warning(f"seed {seed}: {e}; scene skipped")
                 return False
             timings.planning_s += time.perf_counter() - t0
-            instruction = instruction_for(target, rng)
+            instruction = instruction_for(target, self.instruction_rng(seed))
             summary = EpisodeSummary(eid, cfg.kind, seed, cfg.split, target, instruction,
                                      info={"approach": cfg.approach.value,
                                            "grasp_selection": cfg.grasp_selection.value,
@@ -326,12 +331,12 @@ class TaskManagerNode(LoopNode):
         comes from the detector, the obstacles from depth.
         """
         cfg = self.config
-        rng = np.random.default_rng([seed, cfg.split.stream, 7])
         scene = self.call_reset(seed)
         settled = int(scene["stamp_ns"]) + int(cfg.settle_s * 1e9)
         target = str(scene["target"])
         summary = EpisodeSummary(self.episode_id(seed), cfg.kind, seed, cfg.split, target,
-                                 instruction_for(target, rng), info={"approach": "sampled"})
+                                 instruction_for(target, self.instruction_rng(seed)),
+                                 info={"approach": "sampled"})
         self.begin(summary)  # publishes the instruction the detector needs
         self.wait_settled(settled)
         timings = Timings()
