@@ -42,7 +42,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
-from craft_ros.atomic import temporary_for, write_json_atomic
+from craft_ros.atomic import TMP_MARK, stale_temporaries, temporary_for, write_json_atomic
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import list_bags, read_sidecar
 from craft_ros.bags.reader import verify_bag
@@ -537,18 +537,17 @@ class _EpisodeRows:
 
 def _remove_stale(out: Path) -> None:
     """Temporaries of earlier exports to the same DS whose process is gone."""
-    prefix = f".{out.name}.tmp-"
-    if not out.parent.is_dir():
-        return
-    for p in out.parent.iterdir():
-        if p.name.startswith(prefix) and p.name[len(prefix):].isdigit():
-            pid = int(p.name[len(prefix):])
-            try:
-                os.kill(pid, 0)
-            except ProcessLookupError:
-                shutil.rmtree(p, ignore_errors=True)
-            except PermissionError:
-                continue
+    prefix = f".{out.name}{TMP_MARK}"
+    for p in stale_temporaries(out.parent):
+        pid = p.name[len(prefix):]
+        if not (p.name.startswith(prefix) and pid.isdigit() and p.is_dir()):
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(p, ignore_errors=True)
+        except PermissionError:
+            continue
 
 
 def _episodes(sources: list[Source], fps: int) -> Iterator[tuple[Source, Trajectory]]:

@@ -193,7 +193,12 @@ def test_tasks_subtasks_and_stats_files(exported):
 
 def test_images_mode_embeds_pngs(sources, tmp_path):
     out = tmp_path / "ds_img"
+    gone = subprocess.Popen(["true"])  # a finished process: its pid is free
+    gone.wait()
+    stale = tmp_path / f".ds_img.tmp-{gone.pid}"  # left by an export that was killed
+    (stale / "meta").mkdir(parents=True)
     result = export_lerobot(ExportConfig(sources, out, fps=15, media=Media.IMAGES))
+    assert not stale.exists()
     info = json.loads((out / "meta" / "info.json").read_text())
     assert info["video_path"] is None
     assert info["features"]["observation.images.wrist"]["dtype"] == "image"
