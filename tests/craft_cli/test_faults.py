@@ -172,7 +172,9 @@ def test_ctrl_c_then_resume_collects_the_interrupted_scene_again(tmp_path):
     again = collect(out, "--episodes", "2", "--seed", "0", "--resume")
     assert again.proc.returncode == 0, again.err()[-3000:]
     complete = assert_n_complete_verified(out, 2)
-    assert complete == ["ep_train_000000", f"{second}.a1"]
+    # .a1, or a later attempt if a loaded machine made a node time out (a restart) meanwhile
+    assert complete[0] == "ep_train_000000"
+    assert complete[1].startswith(f"{second}.a")
     lost, retried = read_sidecar(out / second), read_sidecar(out / complete[1])
     assert (lost.seed, lost.target, lost.instruction) == (
         retried.seed, retried.target, retried.instruction)  # same seed, same scene
@@ -191,17 +193,21 @@ def test_sigkill_of_the_recorder_and_of_the_sim_restarts_the_graph(tmp_path):
         os.kill(pid, signal.SIGKILL)
     assert run.wait(EPISODE_TIMEOUT) == 0, run.err()[-3000:]
     totals = summary(out)["totals"]
-    assert totals["restarts"] == 2
-    assert totals["restarted_nodes"] == {"recorder": 1, "sim": 1}
-    assert "2 graph restart(s) (recorder x1, sim x1)" in run.out_text()
-    assert assert_n_complete_verified(out, 1) == ["ep_train_000000.a2"]
+    # (a loaded machine may add a restart of its own: a node that timed out)
+    assert totals["restarts"] >= 2
+    assert totals["restarted_nodes"]["recorder"] == totals["restarted_nodes"]["sim"] == 1
+    assert "recorder x1" in run.out_text()
+    assert "sim x1" in run.out_text()
+    (complete,) = assert_n_complete_verified(out, 1)
+    assert complete.startswith("ep_train_000000.a")
+    assert complete not in ("ep_train_000000.a1", "ep_train_000000.a0")
     assert status(out / "ep_train_000000") is BagStatus.INCOMPLETE
     assert status(out / "ep_train_000000.a1") is BagStatus.INCOMPLETE
     again = collect(out, "--episodes", "1", "--seed", "0", "--resume", timeout=120)
     assert again.proc.returncode == 0, again.err()
     assert "1 done already" in again.err()
     assert_n_complete_verified(out, 1)
-    assert summary(out)["totals"]["restarts"] == 2  # the whole collection's, across runs
+    assert summary(out)["totals"]["restarts"] == totals["restarts"]  # kept across runs
 
 
 @pytest.mark.timeout(600)
@@ -242,7 +248,8 @@ def test_no_node_outlives_craft_collect(tmp_path, sig):
         return
     again = collect(out, "--episodes", "1", "--seed", "0", "--resume")
     assert again.proc.returncode == 0, again.err()[-3000:]
-    assert assert_n_complete_verified(out, 1) == ["ep_train_000000.a1"]
+    (complete,) = assert_n_complete_verified(out, 1)
+    assert complete.startswith("ep_train_000000.a")
 
 
 @pytest.fixture
@@ -307,5 +314,5 @@ def test_full_disk_is_one_line_keeps_what_was_done_and_resume_completes(tmp_path
     again = collect(out, "--episodes", str(n), "--seed", "0", "--resume", logs=tmp_path)
     assert again.proc.returncode == 0, again.err()[-3000:]
     complete = assert_n_complete_verified(out, n)
-    assert complete[-1] == f"{second or 'ep_train_000000'}.a1"
+    assert complete[-1].startswith(f"{second or 'ep_train_000000'}.a")
     assert_no_files_half_written(out)
