@@ -71,12 +71,14 @@ def collect_srp_graph(out_dir: str = "bags", **task: object) -> LaunchDescriptio
 
 
 def eval_graph(out_dir: str = "bags", checkpoint: str = "", policy_kind: str = "vision",
-               rate_hz: float = 30.0, **evaluator: object) -> LaunchDescription:
+               rate_hz: float = 30.0, detect_hz: int = 2,
+               **evaluator: object) -> LaunchDescription:
     """Closed-loop evaluation: sim, recorder (if evaluator record), planner (near init only),
     detector (state policies), policy, evaluator.
 
     Only what the policy consumes is rendered: a state policy needs the table camera for the
-    detector, at the policy's rate; a vision policy both cameras at 30 Hz. The sim never runs
+    detector, at detect_hz (the target stands still until grasped, and the policy holds the
+    latest estimate); a vision policy both cameras at 30 Hz. The sim never runs
     more than one policy step ahead of the policy (lockstep).
     """
     seed = int(evaluator.get("first_seed", 0))  # type: ignore[call-overload]
@@ -86,7 +88,7 @@ def eval_graph(out_dir: str = "bags", checkpoint: str = "", policy_kind: str = "
     sim = sim_graph().nodes[0]
     sim_params: dict[str, object] = {"policy_lead_s": round(1.0 / rate_hz + 1 / 240, 6)}
     if state:
-        sim_params |= {"cameras": ["table"], "camera_hz": round(rate_hz)}
+        sim_params |= {"cameras": ["table"], "camera_hz": detect_hz}
     if not near:  # nothing watches trajectories step by step: state and clock at 60 Hz do
         sim_params |= {"clock_hz": 60, "joint_state_hz": 60}
     nodes = [NodeSpec(sim.module, sim.name, parameter_files=sim.parameter_files,
