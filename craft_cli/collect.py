@@ -390,7 +390,7 @@ def _collect(config: CollectConfig, echo: TextIO, max_restarts: int) -> dict[str
     earlier = _earlier_restarts(out) if config.resume else []
     bags = scan_bags(config)
     collection = Collection(config, bags, max_restarts)
-    if collection.n_workers and config.mode is EpisodeKind.FULL:
+    if collection.n_workers:  # SRP-only approaches are drawn from the grasp labels too
         ensure_labels(config, echo)
     launchers = [collection.launcher(w, bags) for w in range(collection.n_workers)]
     say(echo, f"collecting {config.episodes} {config.mode.value} episodes "
