@@ -204,17 +204,22 @@ class StatePolicy:
             torch.set_num_threads(saved)
 
 
-def checkpoint_kind(path: Path | str) -> str:
-    """"state" or "vision": which policy a checkpoint (file or run directory) holds."""
+def _load(path: Path | str) -> tuple[Path, Any]:
+    """(file, contents) of a checkpoint file or run directory (its best.pt)."""
     path = Path(path)
     if path.is_dir():
         path = path / "best.pt"
     if not path.exists():
         raise CheckpointError(f"{path}: no such checkpoint")
     try:
-        data = torch.load(path, map_location="cpu", weights_only=True)
+        return path, torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch.load raises many types for a damaged file
         raise CheckpointError(f"{path}: not a readable checkpoint ({type(e).__name__})") from None
+
+
+def checkpoint_kind(path: Path | str) -> str:
+    """"state" or "vision": which policy a checkpoint (file or run directory) holds."""
+    path, data = _load(path)
     if isinstance(data, dict) and data.get("kind") == "state":
         return "state"
     if isinstance(data, dict) and data.get("format") == CHECKPOINT_FORMAT:
@@ -227,15 +232,7 @@ def load_state_policy(path: Path | str, threads: int | None = 1) -> StatePolicy:
     from policies.state_policy import StateBCPolicy, StatePolicyConfig
     from policies.state_train import STATE_FORMAT
 
-    path = Path(path)
-    if path.is_dir():
-        path = path / "best.pt"
-    if not path.exists():
-        raise CheckpointError(f"{path}: no such checkpoint")
-    try:
-        data = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # torch.load raises many types for a damaged file
-        raise CheckpointError(f"{path}: not a readable checkpoint ({type(e).__name__})") from None
+    path, data = _load(path)
     if not isinstance(data, dict) or data.get("format") != STATE_FORMAT:
         raise CheckpointError(f"{path}: not a {STATE_FORMAT} checkpoint")
     try:

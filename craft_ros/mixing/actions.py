@@ -26,6 +26,7 @@ from craft_ros.geometry import matrix_to_quat
 from craft_ros.mixing.episodes import Trajectory
 from craft_ros.mixing.segment import gripper_closed
 from craft_ros.observation import gripper_open_command
+from craft_ros.rotations import quat_conjugate, quat_multiply, quat_to_rotvec, quat_to_rpy
 from msgs_py.contract import GRIPPER_OPEN_WIDTH
 
 F64 = NDArray[np.float64]
@@ -85,45 +86,12 @@ class ActionConfig:
             raise ActionError(f"bad action config {d!r}: {e}") from None
 
 
-def quat_multiply(a: F64, b: F64) -> F64:
-    """Hamilton products a*b of (..., 4) quaternions (x, y, z, w)."""
-    ax, ay, az, aw = np.moveaxis(a, -1, 0)
-    bx, by, bz, bw = np.moveaxis(b, -1, 0)
-    return np.stack([aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw,
-                     aw * bw - ax * bx - ay * by - az * bz], axis=-1)
-
-
-def quat_conjugate(q: F64) -> F64:
-    """Inverse of unit quaternions."""
-    return q * np.array([-1.0, -1.0, -1.0, 1.0])
-
-
 def rotation_delta(q_from: F64, q_to: F64) -> F64:
     """Unit quaternion of R_to R_from^T (base frame), w >= 0."""
     qf = q_from / np.linalg.norm(q_from, axis=-1, keepdims=True)
     qt = q_to / np.linalg.norm(q_to, axis=-1, keepdims=True)
     d = quat_multiply(qt, quat_conjugate(qf))
     return np.where(d[..., 3:4] < 0, -d, d)
-
-
-def quat_to_rotvec(q: F64) -> F64:
-    """Axis-angle vectors of (..., 4) unit quaternions with w >= 0."""
-    v = q[..., :3]
-    s = np.linalg.norm(v, axis=-1, keepdims=True)
-    angle = 2 * np.arctan2(s, q[..., 3:4])
-    scale = np.where(s > 1e-12, angle / np.maximum(s, 1e-12), 2.0)  # small angles: 2 v
-    return v * scale
-
-
-def quat_to_rpy(q: F64) -> F64:
-    """Fixed-axis roll, pitch, yaw (R = Rz Ry Rx) of (..., 4) quaternions."""
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.stack([roll, pitch, yaw], axis=-1)
 
 
 def step_actions(pos: F64, quat: F64, next_pos: F64, next_quat: F64, gripper: F64,
