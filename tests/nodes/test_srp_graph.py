@@ -73,7 +73,9 @@ def srp_bag(tmp_path_factory) -> Path:
          "--objects", "yellow_can", "--grasp-cache", str(cache)],
         capture_output=True, text=True, timeout=400)
     assert result.returncode == 0, result.stderr[-3000:]
-    (bag,) = [p for p in out.iterdir() if (p / "craft_episode.json").exists()]
+    # A scene may take more than one attempt (a discarded one keeps its bag); use the success.
+    (bag,) = [p for p in out.iterdir() if (p / "craft_episode.json").exists()
+              and read_sidecar(p).success]
     return bag
 
 

@@ -233,18 +233,19 @@ def craft(capsys: pytest.CaptureFixture[str], *argv: object) -> tuple[int, str, 
 
 def test_craft_train_command(run2, tmp_path, capsys):
     out = tmp_path / "cli"
-    code, stdout, stderr = craft(capsys, "train", run2.mix, "--out", out, "--epochs", 1,
-                                 "--batch-size", 32, "--threads", 1)
+    code, stdout, stderr = craft(capsys, "train", run2.mix, "--out", out, "--policy", "vision",
+                                 "--epochs", 1, "--batch-size", 32, "--threads", 1)
     assert code == 0, stderr
     assert re.search(r"trained 1 epoch\(s\) in [\d.]+ s: train loss [\d.]+, val loss [\d.]+",
                      stdout), stdout
     assert "epoch 1/1: train" in stderr
     assert (out / "best.pt").exists()
-    code, _, stderr = craft(capsys, "train", run2.mix, "--out", out, "--epochs", 1)
+    code, _, stderr = craft(capsys, "train", run2.mix, "--out", out, "--policy", "vision",
+                            "--epochs", 1)
     assert code == 2
     assert stderr.strip().count("\n") == 0
     assert "exists already" in stderr
-    code, _, stderr = craft(capsys, "train", run2.mix, "--out", out, "--epochs", 2, "--resume",
-                            "--batch-size", 8)
+    code, _, stderr = craft(capsys, "train", run2.mix, "--out", out, "--policy", "vision",
+                            "--epochs", 2, "--resume", "--batch-size", 8)
     assert code == 2
     assert "--batch-size 8 differs from the resumed run's 32" in stderr
