@@ -19,7 +19,8 @@ from typing import NamedTuple
 import numpy as np
 
 from craft_ros.atomic import write_atomic
-from craft_ros.catalog import CatalogObject
+from craft_ros.catalog import CatalogObject, get_object
+from craft_ros.errors import ConfigError
 from craft_ros.geometry import Pose
 from craft_ros.grasps import AnnotationParams, AnnotationResult, Grasp, GraspError, _vec
 
@@ -69,6 +70,18 @@ class GraspCache:
 
     def __init__(self, directory: str | os.PathLike[str]) -> None:
         self.directory = Path(directory)
+        self._labels: dict[str, tuple[Grasp, ...]] = {}
+
+    def labels_of(self, target: str) -> tuple[Grasp, ...]:
+        """Default-parameter labels of a catalog object, read once; ConfigError saying how to
+        make them if there are none."""
+        if target not in self._labels:
+            result = self.load(get_object(target), AnnotationParams())
+            if result is None:
+                raise ConfigError(f"no grasp labels for {target} in {self.directory} "
+                                  f"(run `craft annotate {target}`)")
+            self._labels[target] = result.grasps
+        return self._labels[target]
 
     def path(self, obj: CatalogObject, params: AnnotationParams) -> Path:
         """The file holding obj's labels for params."""

@@ -27,11 +27,9 @@ from craft_ros.approach import (
     sample_approach,
     sample_label_approach,
 )
-from craft_ros.catalog import get_object
 from craft_ros.collision import CollisionChecker
 from craft_ros.errors import ConfigError, CraftError
 from craft_ros.grasp_cache import GraspCache
-from craft_ros.grasps import AnnotationParams, Grasp
 from craft_ros.perception import DetectionReport
 from msgs_py import contract as c
 from nodes.arm import ArmInterface
@@ -84,17 +82,7 @@ class ApproachSamplerNode(LoopNode):
         message_subscription(self, c.APPROACH_REQUEST, ApproachRequest, self.requests.append)
         self.pub_result = publisher(self, c.APPROACH_RESULT)
         self.cache = GraspCache(self.config.grasp_cache)
-        self.labels: dict[str, tuple[Grasp, ...]] = {}
 
-    def labels_of(self, target: str) -> tuple[Grasp, ...]:
-        """Grasp labels of a catalog object from the cache; CraftError if there are none."""
-        if target not in self.labels:
-            result = self.cache.load(get_object(target), AnnotationParams())
-            if result is None:
-                raise ConfigError(f"no grasp labels for {target} in {self.cache.directory} "
-                                  f"(run `craft annotate {target}`)")
-            self.labels[target] = result.grasps
-        return self.labels[target]
 
     def answer(self, result: ApproachResult) -> None:
         """Publish a result."""
@@ -143,7 +131,7 @@ class ApproachSamplerNode(LoopNode):
         if self.config.source is ApproachSource.LABELS:
             if not report.target:
                 raise ApproachError("the detection names no target object")
-            return sample_label_approach(self.labels_of(report.target), report.target,
+            return sample_label_approach(self.cache.labels_of(report.target), report.target,
                                          report.position, self.arm.current(), scene, rng,
                                          margin=self.config.margin)
         checker = CollisionChecker(scene, margin=self.config.margin)

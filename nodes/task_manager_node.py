@@ -30,7 +30,6 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from craft_ros.approach import ApproachRequest, ApproachResult
-from craft_ros.catalog import get_object
 from craft_ros.episode import (
     EpisodeSummary,
     RecorderState,
@@ -49,7 +48,7 @@ from craft_ros.grasp_planning import (
     GraspSelection,
     plan_grasp,
 )
-from craft_ros.grasps import AnnotationParams, Grasp, GraspCache
+from craft_ros.grasps import GraspCache
 from craft_ros.instructions import instruction_for
 from craft_ros.motion import (
     GraspRequest,
@@ -157,7 +156,6 @@ class TaskManagerNode(LoopNode):
         message_subscription(self, c.RECORDER_STATUS, RecorderStatus, self.on_recorder_status)
         self.set_params = self.create_client(SetParameters, "/sim/set_parameters")
         self.reset = self.create_client(Trigger, c.SIM_RESET.name)
-        self.labels: dict[str, tuple[Grasp, ...]] = {}
         self.cache = GraspCache(getattr(self.config, "grasp_cache", "bags/grasp_cache"))
         self.stage = Stage.IDLE
         self.counts = {"episodes": 0, "succeeded": 0, "discarded": 0, "no_grasp": 0}
@@ -200,15 +198,6 @@ class TaskManagerNode(LoopNode):
         self.stage = stage
         self.pub_stage.publish(String(data=stage.value))
 
-    def labels_of(self, target: str) -> tuple[Grasp, ...]:
-        """Grasp labels of an object from the cache (`craft annotate` fills it)."""
-        if target not in self.labels:
-            result = self.cache.load(get_object(target), AnnotationParams())
-            if result is None:
-                raise ConfigError(f"no grasp labels for {target} in {self.cache.directory} "
-                                  f"(run `craft annotate {target}`)")
-            self.labels[target] = result.grasps
-        return self.labels[target]
 
     def next_id(self) -> str:
         self._request += 1
@@ -305,7 +294,7 @@ class TaskManagerNode(LoopNode):
             try:
                 # Held from here until the first motion starts: no idle frames, same timeline.
                 self.arm.hand_off()
-                plan = plan_grasp(self.labels_of(target), target, truth.object_poses(),
+                plan = plan_grasp(self.cache.labels_of(target), target, truth.object_poses(),
                                   self.arm.current(), rng, selection=cfg.grasp_selection)
             except GraspPlanningError as e:
                 self.counts["no_grasp"] += 1

@@ -9,7 +9,7 @@ import pytest
 
 from craft_ros.atomic import stale_temporaries
 from craft_ros.catalog import get_object
-from craft_ros.errors import CraftError
+from craft_ros.errors import ConfigError, CraftError
 from craft_ros.grasp_cache import CacheStatus, CorruptCacheError, GraspCache, label_key
 from craft_ros.grasps import AnnotationParams, AnnotationResult, Grasp, GraspError
 from tests.craft_ros.test_grasps import top_down
@@ -107,3 +107,9 @@ def test_unwritable_cache_is_a_grasp_error(tmp_path: Path) -> None:
     cache = GraspCache(blocker / "cache")
     with pytest.raises(GraspError, match="cannot write"):
         cache.store(get_object("red_cube"), PARAMS, _result())
+
+
+def test_labels_of_says_how_to_make_missing_labels(tmp_path: Path) -> None:
+    cache = GraspCache(tmp_path / "empty")
+    with pytest.raises(ConfigError, match="run `craft annotate yellow_can`"):
+        cache.labels_of("yellow_can")
