@@ -14,6 +14,7 @@ import numpy as np
 
 from craft_ros.catalog import CatalogObject, Rgba, get_object
 from craft_ros.errors import SceneError
+from craft_ros.geometry import Pose
 from craft_ros.types import Split
 
 # The Panda's "ready" pose, the centre of the random arm start.
@@ -124,6 +125,36 @@ class Scene:
             },
         }
 
+
+@dataclass(frozen=True)
+class SettledState:
+    """The world right after a reset settled it: what full-stage planning starts from.
+
+    Taken by the sim at one physics step (the reset's own settling), never from a topic at
+    whatever time it is read, so the same seed plans the same grasp on any machine load.
+    """
+
+    objects: dict[str, Pose]
+    arm: tuple[float, ...]
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready form (in the reset's response, beside the scene)."""
+        return {"objects": {n: [*p.position, *p.orientation] for n, p in self.objects.items()},
+                "arm": list(self.arm)}
+
+    @staticmethod
+    def from_dict(d: dict[str, object]) -> SettledState:
+        """Inverse of to_dict; SceneError naming what is wrong."""
+        try:
+            objects = {str(n): Pose(tuple(float(v) for v in p[:3]),  # type: ignore[arg-type]
+                                    tuple(float(v) for v in p[3:7]))  # type: ignore[arg-type]
+                       for n, p in dict(d["objects"]).items()}  # type: ignore[call-overload]
+            arm = tuple(float(v) for v in d["arm"])  # type: ignore[attr-defined]
+        except (KeyError, TypeError, ValueError) as e:
+            raise SceneError(f"malformed settled state: {e!r}") from None
+        if any(len(p.position) != 3 or len(p.orientation) != 4 for p in objects.values()):
+            raise SceneError("malformed settled state: a pose is not 7 numbers")
+        return SettledState(objects, arm)
 
 def scene_rng(seed: int, split: Split) -> np.random.Generator:
     """The scene RNG of (seed, split); splits never share a stream."""

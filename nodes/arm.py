@@ -42,6 +42,16 @@ def trajectory_msg(traj: JointTrajectory, start_ns: int) -> JointTrajectoryMsg:
     return msg
 
 
+def planning_start(q: FloatArray) -> FloatArray:
+    """Measured joints as a planning start: clamped into the planner's limits when just
+    outside them (a PD controller sags a little past a limit)."""
+    q = np.array(q, dtype=float)
+    over = (q < Q_MIN - LIMIT_SLACK) | (q > Q_MAX + LIMIT_SLACK)
+    if over.any():
+        return q  # genuinely out of limits: let the planner say so
+    return np.clip(q, Q_MIN, Q_MAX)
+
+
 class ArmInterface:
     """Joint-state tracking, trajectory execution with completion checks, gripper, pause."""
 
@@ -77,11 +87,7 @@ class ArmInterface:
         """Measured arm joints, clamped into the planner's limits when just outside them."""
         if self.q is None:
             raise NodeTimeoutError("no joint states yet")
-        q = self.q.copy()
-        over = (q < Q_MIN - LIMIT_SLACK) | (q > Q_MAX + LIMIT_SLACK)
-        if over.any():
-            return q  # genuinely out of limits: let the planner say so
-        return np.clip(q, Q_MIN, Q_MAX)
+        return planning_start(self.q)
 
     def pause(self, on: bool) -> None:
         """Pause or resume the simulator, if there is one."""

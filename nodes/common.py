@@ -3,6 +3,7 @@ main() (which also makes every node leave when its launcher is gone)."""
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import dataclasses
 import enum
@@ -290,14 +291,20 @@ def watch_parent(grace_s: float = 5.0, period_s: float = 0.5) -> None:
     if not expected.isdigit():
         return
     parent = int(expected)
+    armed = False
     if sys.platform.startswith("linux"):
         libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGINT, 0, 0, 0)
+        armed = libc.prctl(_PR_SET_PDEATHSIG, signal.SIGINT, 0, 0, 0) == 0
+    # A parent that died before prctl took effect sends nothing: the watchdog signals then.
+    armed = armed and os.getppid() == parent
 
     def watch() -> None:
-        while os.getppid() == parent:  # a parent that died before prctl is caught here too
+        while os.getppid() == parent:
             time.sleep(period_s)
-        os.kill(os.getpid(), signal.SIGINT)
+        if not armed:
+            # Never a second SIGINT after the kernel's: it would interrupt the node's
+            # shutdown (a recorder marking its bag incomplete) half-way.
+            os.kill(os.getpid(), signal.SIGINT)
         time.sleep(grace_s)
         print("error: launcher gone and the node did not stop; exiting", file=sys.stderr,
               flush=True)
@@ -335,7 +342,16 @@ def main_for(make_node: Callable[[], Node], name: str, args: list[str] | None = 
         print(f"error: {name}: {e}", file=sys.stderr, flush=True)
         return EXIT_FATAL if isinstance(e, FatalNodeError) else 1
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        # Shutting down (a recorder closing its bag) must not be cut short by another Ctrl-C;
+        # SIGTERM and SIGKILL from the launcher still end a node that hangs here.
+        previous = None
+        with contextlib.suppress(ValueError):  # not the main thread: nothing to guard
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
     return 0

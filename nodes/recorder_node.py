@@ -1,7 +1,8 @@
 """recorder node: one rosbag2/MCAP bag per episode, serialized CDR in compressed chunks.
 
-Episodes open and close on /craft/episode events. Every message is stamped with the sim time
-at which it arrived (never wall clock, never before its own header stamp). The latest message
+Episodes open and close on /craft/episode events. Every message is logged at sim time (never
+wall clock): a sensor message at its own header stamp (when it was published, however late a
+loaded machine served it here), anything else at the time it arrived. The latest message
 of each latched topic (instruction, stage, static camera pose) is written at the start of each
 bag, so every bag stands alone. The recorder publishes its progress in sim time; the sim node
 waits for it (back-pressure), which with reliable, deep queues is what makes recording
@@ -26,7 +27,7 @@ from std_msgs.msg import String
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import list_bags, mark_interrupted
 from craft_ros.bags.reader import STAMPED_TYPES, cdr_stamp_ns
-from craft_ros.bags.writer import Compression, EpisodeBagWriter
+from craft_ros.bags.writer import Compression, EpisodeBagWriter, log_time_ns
 from craft_ros.codec import CodecError
 from craft_ros.episode import (
     BagStatus,
@@ -50,8 +51,6 @@ from nodes.common import (
     publisher,
     qos_profile,
 )
-
-MAX_STAMP_LEAD_NS = 500_000_000
 
 
 @dataclass(frozen=True)
@@ -131,12 +130,7 @@ class RecorderNode(Node):
     def on_message(self, topic: c.Topic, data: bytes) -> None:
         now = self.now_ns()
         if topic.type in STAMPED_TYPES and topic.qos.durability is c.Durability.VOLATILE:
-            # After a stall the executor serves one message per subscription per round, so a
-            # sensor message can be taken before the /clock tick it was stamped at: it cannot
-            # have arrived before its own stamp (within a bounded lead, for wild stamps).
-            stamp = cdr_stamp_ns(data)
-            if 0 < stamp - now <= MAX_STAMP_LEAD_NS:
-                now = stamp
+            now = log_time_ns(now, cdr_stamp_ns(data))
         if topic.name == c.EPISODE.name:
             self.on_episode(data, now)
             return

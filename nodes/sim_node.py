@@ -25,7 +25,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from craft_ros.catalog import Shape, get_object, resolve_objects
 from craft_ros.errors import ConfigError, CraftError
-from craft_ros.scene import sample_scene
+from craft_ros.scene import SettledState, sample_scene
 from craft_ros.trajectory import JointTrajectory, TrajectoryError
 from craft_ros.types import Split
 from msgs_py import contract as c
@@ -221,6 +221,9 @@ class SimNode(Node):
         self._trajectory = None
         payload = scene.to_dict()
         payload["stamp_ns"] = self.now_ns
+        payload["settled"] = SettledState(
+            self.world.object_poses(),
+            tuple(self.world.joints().position[:len(c.ARM_JOINTS)])).to_dict()
         self.pub_scene.publish(String(data=json.dumps(payload, sort_keys=True)))
         _color, _depth, _info, _pose = c.camera_topics("table")
         self.pub_camera["table"][3].publish(

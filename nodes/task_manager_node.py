@@ -58,12 +58,13 @@ from craft_ros.motion import (
     MotionState,
     MotionStatus,
 )
+from craft_ros.scene import SettledState
 from craft_ros.types import EpisodeKind, Split, Stage
 from craft_ros.workspace import TRAY
 from msgs_py import contract as c
 from msgs_py.contract import GRIPPER_OPEN_WIDTH
 from msgs_py.messages import json_string, pose_of
-from nodes.arm import ArmInterface
+from nodes.arm import ArmInterface, planning_start
 from nodes.common import (
     FatalNodeError,
     LoopNode,
@@ -281,11 +282,14 @@ class TaskManagerNode(LoopNode):
         """One scene: plan, then up to 1 + max_retries tries; True once one is recorded."""
         if self.truth is None:
             return self.run_srp_scene(seed)
-        truth = self.truth
         cfg = self.config
         rng = np.random.default_rng([seed, cfg.split.stream, 7])
         for retry in range(cfg.max_retries + 1):
             scene = self.call_reset(seed)
+            # The plan starts from the state the reset settled the world in (one physics step,
+            # not whatever a topic held when read), so the same seed plans the same grasp
+            # however loaded the machine is.
+            settled = SettledState.from_dict(scene["settled"])
             self.wait_settled(int(scene["stamp_ns"]) + int(cfg.settle_s * 1e9))
             target = str(scene["target"])
             eid = self.episode_id(seed, retry)
@@ -294,8 +298,9 @@ class TaskManagerNode(LoopNode):
             try:
                 # Held from here until the first motion starts: no idle frames, same timeline.
                 self.arm.hand_off()
-                plan = plan_grasp(self.cache.labels_of(target), target, truth.object_poses(),
-                                  self.arm.current(), rng, selection=cfg.grasp_selection)
+                plan = plan_grasp(self.cache.labels_of(target), target, settled.objects,
+                                  planning_start(np.array(settled.arm)), rng,
+                                  selection=cfg.grasp_selection)
             except GraspPlanningError as e:
                 self.counts["no_grasp"] += 1
                 self.get_logger().warning(f"seed {seed}: {e}; scene skipped")

@@ -179,7 +179,7 @@ class SimWorld:
         return body
 
     # --- scenes -------------------------------------------------------------------------
-    def reset(self, scene: Scene, settle_s: float = 0.3) -> None:
+    def reset(self, scene: Scene, settle_s: float = 0.6) -> None:
         """Rebuild the world for a scene: objects, arm start, colours, lighting."""
         c = self.client
         for body in self._objects.values():

@@ -43,6 +43,23 @@ CHUNK_BYTES = 1 << 20  # uncompressed chunk size: what a crash can lose at most
 ROSBAG2_VERSION = 9
 
 
+MAX_STAMP_LEAD_NS = 500_000_000  # a sensor stamp up to this far ahead of the clock is believed
+MAX_STAMP_LAG_NS = 10_000_000_000  # and up to this far behind it
+
+
+def log_time_ns(now_ns: int, stamp_ns: int) -> int:
+    """Log time of a sensor message with header stamp `stamp_ns`, taken at clock `now_ns`.
+
+    Each sensor message is published at its own stamp; a recorder whose executor stalls takes
+    it late (and, serving one message per subscription per round, can even take it before the
+    /clock tick it was stamped at). Its stamp is then the better arrival time, so a bag's log
+    times do not depend on how loaded the machine was. A stamp far from the clock (a driver on
+    another clock, a wild stamp) is not believed: the clock is used.
+    """
+    if stamp_ns > 0 and -MAX_STAMP_LAG_NS <= stamp_ns - now_ns <= MAX_STAMP_LEAD_NS:
+        return stamp_ns
+    return now_ns
+
 class Compression(StrEnum):
     """MCAP chunk compression of a bag."""
 

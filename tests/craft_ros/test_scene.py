@@ -10,6 +10,7 @@ import pytest
 
 from craft_ros.catalog import CatalogObject, ObjectSet, get_object, objects_in
 from craft_ros.errors import SceneError
+from craft_ros.geometry import Pose
 from craft_ros.scene import (
     HOME_Q,
     TABLE_PALETTE,
@@ -17,6 +18,7 @@ from craft_ros.scene import (
     ZEROSHOT_DISTRIBUTION,
     Region,
     Scene,
+    SettledState,
     distribution_for,
     footprint_radius,
     sample_scene,
@@ -284,3 +286,13 @@ def test_footprint_radius_covers_box_corners():
     for o in boxes:
         sx, sy, _ = o.size
         assert footprint_radius(o) >= max(sx, sy) / 2
+
+
+def test_settled_state_round_trips_and_names_what_is_malformed():
+    state = SettledState({"red_cube": Pose((0.5, 0.1, 0.02), (0.0, 0.0, 0.38268343, 0.92387953))},
+                         (0.0, -0.5, 0.0, -2.2, 0.0, 1.8, 0.785))
+    assert SettledState.from_dict(json.loads(json.dumps(state.to_dict()))) == state
+    with pytest.raises(SceneError, match="malformed settled state"):
+        SettledState.from_dict({"objects": {"red_cube": [1, 2]}, "arm": []})
+    with pytest.raises(SceneError, match="malformed settled state.*arm"):
+        SettledState.from_dict({"objects": {}})
