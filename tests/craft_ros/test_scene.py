@@ -294,5 +294,5 @@ def test_settled_state_round_trips_and_names_what_is_malformed():
     assert SettledState.from_dict(json.loads(json.dumps(state.to_dict()))) == state
     with pytest.raises(SceneError, match="malformed settled state"):
         SettledState.from_dict({"objects": {"red_cube": [1, 2]}, "arm": []})
-    with pytest.raises(SceneError, match="malformed settled state.*arm"):
+    with pytest.raises(SceneError, match=r"malformed settled state.*arm"):
         SettledState.from_dict({"objects": {}})
