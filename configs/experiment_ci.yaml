@@ -1,4 +1,4 @@
-# The smallest end-to-end run (CI): one task, N1 = 2.
+# The smallest end-to-end run (CI): one task, N1 = 2, w/o and w/ SRP.
 name: ci
 tasks: [yellow_can]
 n1: 2

@@ -35,6 +35,7 @@ class EvalConfig:
     max_trial_s: float = 20.0
     checkpoint_name: str = "best.pt"
     bags: bool = True  # one bag per trial (a recorder in every worker graph)
+    resume: bool = False  # continue an interrupted evaluation in out (the same request)
 
     def __post_init__(self) -> None:
         if self.trials < 1:
@@ -65,32 +66,47 @@ def evaluate(config: EvalConfig, echo: TextIO = sys.stderr) -> dict[str, Any]:
 
     out = config.out
     results_dir = out / RESULTS_DIR
-    if (out.is_dir() and list_bags(out)) or results_dir.exists():
-        raise ConfigError(f"{out} already holds an evaluation; choose another --out")
+    n_workers = min(config.workers, config.trials)
+    request = {"checkpoint": str(config.checkpoint.resolve()), "split": config.split.value,
+               "init": config.init, "trials": config.trials, "seed": config.seed,
+               "objects": sorted(config.objects), "workers": n_workers,
+               "max_trial_s": config.max_trial_s}
+    rounds = _check_resume(config, request)
     kind = checkpoint_kind(config.checkpoint)
     rate = 30.0
     if kind == "state":
         rate = 30.0 / load_state_policy(config.checkpoint).stride
-    results_dir.mkdir(parents=True)
-    n_workers = min(config.workers, config.trials)
+    results_dir.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / REQUEST_FILE, {**request, "rounds": rounds + 1})
     launchers = []
     for w in range(n_workers):
+        results = results_dir / f"worker{w}.jsonl"
+        done = len(read_results_file(results))  # a worker's trials run in seed order
+        if results.exists() and not results.read_bytes().endswith(b"\n"):
+            with open(results, "a") as f:  # a torn last line stays a line of its own
+                f.write("\n")
+        left = len(range(w, config.trials, n_workers)) - done
+        if left <= 0:
+            continue
         evaluator: dict[str, Any] = {
-            "trials": len(range(w, config.trials, n_workers)),
-            "first_seed": EVAL_SEED_OFFSET + config.seed + w, "seed_stride": n_workers,
-            "split": config.split.value, "init": config.init,
+            "trials": left,
+            "first_seed": EVAL_SEED_OFFSET + config.seed + w + done * n_workers,
+            "seed_stride": n_workers, "split": config.split.value, "init": config.init,
             "max_trial_s": config.max_trial_s, "policy": str(config.checkpoint),
-            "record": config.bags,
-            "results": str((results_dir / f"worker{w}.jsonl").resolve())}
+            "record": config.bags, "results": str(results.resolve())}
+        if rounds:  # bags of an interrupted round keep their names; new ones get new names
+            evaluator["episode_prefix"] = f"eval_r{rounds}"
         desc = eval_graph(str(out.resolve()), str(config.checkpoint.resolve()),
                           policy_kind=kind, rate_hz=rate, **evaluator)
         if config.objects:
             pool = {o.name for o in objects_in(ObjectSet.SEEN)} | set(config.objects)
             desc = desc.with_overrides("sim", targets=list(config.objects), objects=sorted(pool))
         launchers.append(Launcher(desc, log_dir=out / "logs" / f"worker{w}"))
+    before = len(read_results(results_dir))
     print(f"evaluating {config.checkpoint} ({kind} policy, {rate:g} Hz) on {config.trials} "
           f"{config.split.value} trials (init {config.init}) with {n_workers} worker(s)"
-          f"{'' if config.bags else ', no bags'}", file=echo)
+          f"{'' if config.bags else ', no bags'}"
+          f"{f', {before} done already' if config.resume else ''}", file=echo)
     t0 = time.monotonic()
     exits = run_workers(launchers, out, config.trials, echo,
                         rows=lambda: [{**r, "status": "complete"}
@@ -101,7 +117,7 @@ def evaluate(config: EvalConfig, echo: TextIO = sys.stderr) -> dict[str, Any]:
         "checkpoint": str(config.checkpoint), "policy_kind": kind, "split": config.split.value,
         "init": config.init, "trials_requested": config.trials, "bags": config.bags,
         "wall_s": round(wall, 1),
-        "trials_per_min": round(len(rows) / wall * 60, 2) if wall > 0 else None,
+        "trials_per_min": round((len(rows) - before) / wall * 60, 2) if wall > 0 else None,
         "worker_exits": {str(w): e.name for w, e in exits.items()},
         **summarize_trials(rows), "trials": rows,
     }
@@ -110,12 +126,42 @@ def evaluate(config: EvalConfig, echo: TextIO = sys.stderr) -> dict[str, Any]:
 
 
 RESULTS_DIR = "results"
+REQUEST_FILE = "eval_request.json"
+
+
+def _check_resume(config: EvalConfig, request: dict[str, Any]) -> int:
+    """How many rounds ran in config.out before (0 for a new evaluation); ConfigError if out
+    holds an evaluation and resume was not asked, or a different one."""
+    out = config.out
+    started = (out.is_dir() and bool(list_bags(out))) or (out / RESULTS_DIR).exists()
+    if not started:
+        return 0
+    if not config.resume:
+        raise ConfigError(f"{out} already holds an evaluation; choose another --out, or "
+                          f"--resume to continue it")
+    try:
+        previous = json.loads((out / REQUEST_FILE).read_text())
+    except (OSError, json.JSONDecodeError):
+        raise ConfigError(f"{out}: no readable {REQUEST_FILE}; cannot resume it") from None
+    changed = [k for k, v in request.items() if previous.get(k) != v]
+    if changed:
+        raise ConfigError(f"{out} holds a different evaluation ({', '.join(changed)} differ); "
+                          f"resume with the same arguments")
+    return int(previous.get("rounds", 1))
 
 
 def read_results(results_dir: Path) -> list[dict[str, Any]]:
     """Trial rows from the evaluators' JSON-lines files (a torn last line is skipped)."""
     rows: list[dict[str, Any]] = []
     for f in sorted(Path(results_dir).glob("worker*.jsonl")):
+        rows += read_results_file(f)
+    return rows
+
+
+def read_results_file(f: Path) -> list[dict[str, Any]]:
+    """Trial rows of one evaluator's JSON-lines file ([] if it does not exist)."""
+    rows: list[dict[str, Any]] = []
+    if f.exists():
         for line in f.read_text().splitlines():
             try:
                 d = json.loads(line)

@@ -1,9 +1,13 @@
-"""`craft experiment CONFIG`: the paper's comparison in miniature, end to end and resumable.
+"""`craft experiment CONFIG`: the paper's SRP study end to end, resumable.
 
-w/o SRP (N1 full-stage per task, N2 = 0), w/ SRP (same N1 plus N2 = 2 N1 SRP-only episodes,
-p_srp = 66%, PIP repeated floor(N2/N1) times) and the upper bound (3 N1 full-stage): collect,
-mix, train and evaluate zero-shot; a table, a JSON file and plots. Every step is skipped when
-its output already exists, so an interrupted experiment continues where it stopped.
+The arms (craft_ros.experiment.StudyDesign): an N1 sweep of w/o SRP, w/ SRP (N2 = srp_ratio N1,
+p_srp = 66% at 2, PIP repeated floor(N2/N1) times) and the upper bound (upper_ratio N1
+full-stage); the mixture curve at a fixed N1 + N2; the novel target. Every arm trains the same
+number of optimiser steps with each training seed and is evaluated on the same scene seeds
+(paired), whole task from a random arm pose. Full-stage data come from the train split; SRP-only
+data (cheap: detector + sampler + planner) from `srp_split` scenes, by default the wider zero-shot
+distribution, with seeds that never meet the evaluation's. Every step is skipped when its output
+exists and resumed when it was interrupted, so a stopped experiment continues where it stopped.
 """
 
 from __future__ import annotations
@@ -17,12 +21,20 @@ from typing import Any, TextIO
 
 import yaml
 
-from craft_ros.catalog import resolve_objects
+from craft_ros.atomic import write_json_atomic, write_text_atomic
+from craft_ros.catalog import CATALOG, resolve_objects
 from craft_ros.errors import ConfigError
+from craft_ros.evaluation import (
+    fit_log_mixture,
+    mcnemar_exact,
+    paired_outcomes,
+    summarize_trials,
+)
+from craft_ros.experiment import Arm, ArmKind, StudyDesign
 from craft_ros.types import EpisodeKind, Split
 
-ARMS = ("wo_srp", "w_srp", "upper")
-LABELS = {"wo_srp": "w/o SRP", "w_srp": "w/ SRP", "upper": "upper bound (3 N1 full)"}
+SRP_SEED_BASE = 500_000  # SRP-only scenes: far from full-stage (0..) and evaluation (100_000..)
+OBJECT_SEED_STRIDE = 10_000  # each object's scenes from its own seed range
 
 
 @dataclass(frozen=True)
@@ -30,41 +42,61 @@ class ExperimentConfig:
     """An experiment; loaded from YAML (every field optional but tasks and n1)."""
 
     tasks: tuple[str, ...]
-    n1: int
+    n1: tuple[int, ...]  # the N1 sweep (full-stage episodes per task); one value is fine
     name: str = "experiment"
+    arms: tuple[str, ...] = ("wo_srp", "w_srp", "upper")  # at every N1
     srp_ratio: int = 2  # N2 = srp_ratio * N1 (the paper's best: 2, p_srp = 66%)
     upper_ratio: int = 3
-    arms: tuple[str, ...] = ARMS
+    mixture_total: int = 0  # N1 + N2 per task of the mixture curve; 0: no curve
+    mixture_p: tuple[float, ...] = (0.0, 0.33, 0.5, 0.67, 0.8, 0.9)
+    novel: str = ""  # an object with SRP-only data; "": no novel-target arms
+    novel_n2: int = 0  # its SRP episodes; 0: srp_ratio * min(n1)
+    train_seeds: tuple[int, ...] = (0,)
     policy: str = "state"  # state (the CPU default) or vision
     train_steps: int = 6000  # state policy: optimiser steps, the same for every arm
     epochs: int = 10  # vision policy
     batch_size: int = 64  # vision policy (the state policy uses its own default, 256)
     lr: float = 1e-3
     grasps: str = "top_down"  # full-stage demonstrations: one canonical grasp per object
+    srp_split: Split = Split.ZEROSHOT  # where the SRP-only scenes come from
     bags: bool = False  # one bag per evaluation trial
     eval_split: Split = Split.ZEROSHOT
-    eval_init: str = "near"
-    eval_trials: int = 20
+    eval_init: str = "random"
+    eval_trials: int = 200
+    reference_split: Split | None = None  # also evaluated on this split (e.g. test)
+    reference_trials: int = 0
     max_trial_s: float = 20.0
     workers: int = 2
     seed: int = 0
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
-        if not self.tasks:
-            raise ConfigError("experiment needs at least one task (target object)")
         resolve_objects(self.tasks)
-        if self.n1 < 1 or self.srp_ratio < 0 or self.upper_ratio < 1:
-            raise ConfigError("need n1 >= 1, srp_ratio >= 0, upper_ratio >= 1")
-        unknown = [a for a in self.arms if a not in ARMS]
-        if unknown or not self.arms:
-            raise ConfigError(f"arms must be among {', '.join(ARMS)}, got {list(self.arms)}")
+        if self.novel:
+            resolve_objects((self.novel,))
+        self.design()  # validates the arms
         if self.epochs < 1 or self.eval_trials < 1 or self.workers < 1 or self.train_steps < 1:
             raise ConfigError("need epochs, train_steps, eval_trials and workers >= 1")
+        if not self.train_seeds or len(set(self.train_seeds)) != len(self.train_seeds):
+            raise ConfigError(f"train_seeds must be distinct, got {list(self.train_seeds)}")
         if self.policy not in ("state", "vision"):
             raise ConfigError(f"policy must be state or vision, got {self.policy!r}")
         if self.grasps not in ("any", "top_down"):
             raise ConfigError(f"grasps must be any or top_down, got {self.grasps!r}")
+        if self.eval_init not in ("random", "near"):
+            raise ConfigError(f"eval_init must be random or near, got {self.eval_init!r}")
+        if (self.reference_split is None) != (self.reference_trials == 0):
+            raise ConfigError("reference_split and reference_trials > 0 go together")
+
+    def design(self) -> StudyDesign:
+        """The study's arms."""
+        try:
+            kinds = tuple(ArmKind(a) for a in self.arms)
+        except ValueError:
+            raise ConfigError(f"arms must be among wo_srp, w_srp, upper, got "
+                              f"{list(self.arms)}") from None
+        return StudyDesign(self.tasks, self.n1, kinds, self.srp_ratio, self.upper_ratio,
+                           self.mixture_total, self.mixture_p, self.novel, self.novel_n2)
 
     @staticmethod
     def load(path: Path) -> ExperimentConfig:
@@ -82,21 +114,16 @@ class ExperimentConfig:
         if unknown:
             raise ConfigError(f"{path}: unknown keys {unknown}")
         try:
-            data["tasks"] = tuple(data.get("tasks") or ())
-            data["arms"] = tuple(data.get("arms") or ARMS)
-            if "eval_split" in data:
-                data["eval_split"] = Split(data["eval_split"])
+            for key in ("tasks", "arms", "mixture_p", "train_seeds", "n1"):
+                if key in data:
+                    v = data[key]
+                    data[key] = tuple(v) if isinstance(v, list) else (v,)
+            for key in ("eval_split", "srp_split", "reference_split"):
+                if data.get(key) is not None:
+                    data[key] = Split(data[key])
             return ExperimentConfig(**data)
         except (TypeError, ValueError) as e:
             raise ConfigError(f"{path}: {e}") from None
-
-    def n2(self, arm: str) -> int:
-        """SRP episodes per task of an arm."""
-        return self.srp_ratio * self.n1 if arm == "w_srp" else 0
-
-    def full_per_task(self, arm: str) -> int:
-        """Full-stage episodes per task of an arm."""
-        return self.upper_ratio * self.n1 if arm == "upper" else self.n1
 
 
 def _log(echo: TextIO, text: str) -> None:
@@ -106,6 +133,14 @@ def _log(echo: TextIO, text: str) -> None:
 def _collected(out: Path, n: int) -> bool:
     path = out / "summary.json"
     return path.exists() and json.loads(path.read_text())["totals"]["episodes"] >= n
+
+
+def object_seed(config: ExperimentConfig, name: str, kind: EpisodeKind) -> int:
+    """First scene seed of an object's collection: a range per object (its catalog position)
+    and per kind, so adding a task or a sweep point never changes another's scenes."""
+    index = [o.name for o in CATALOG].index(name)
+    return (config.seed + (SRP_SEED_BASE if kind is EpisodeKind.SRP else 0)
+            + OBJECT_SEED_STRIDE * index)
 
 
 def run_experiment(config: ExperimentConfig, out: Path,
@@ -121,119 +156,272 @@ def run_experiment(config: ExperimentConfig, out: Path,
 
     t_start = time.monotonic()
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(asdict(config), indent=2, default=str) + "\n")
+    write_json_atomic(out / "config.json", json.loads(json.dumps(asdict(config), default=str)))
+    design = config.design()
+    arms = design.arms()
     timings: dict[str, float] = {}
-    full_n = max(config.full_per_task(a) for a in config.arms)
-    srp_n = max(config.n2(a) for a in config.arms)
-    # 1. Data, per task, from disjoint seed streams (full and SRP episodes are independent).
-    for ti, task in enumerate(config.tasks):
-        for kind, n, base in ((EpisodeKind.FULL, full_n, 0), (EpisodeKind.SRP, srp_n, 500_000)):
-            if n == 0:
-                continue
+    full_needed, srp_needed = design.data_needed()
+    # 1. Data, per object, from disjoint seed ranges.
+    for kind, needed, split in ((EpisodeKind.FULL, full_needed, Split.TRAIN),
+                                (EpisodeKind.SRP, srp_needed, config.srp_split)):
+        for task, n in needed.items():
             d = out / "data" / kind.value / task
-            if _collected(d, n):
+            if n == 0 or _collected(d, n):
                 continue
-            _log(echo, f"collecting {n} {kind.value} episodes of {task}")
+            _log(echo, f"collecting {n} {kind.value} episodes of {task} ({split.value} scenes)")
             t0 = time.monotonic()
-            collect(CollectConfig(mode=kind, episodes=n, out=d,
-                                  seed=config.seed + base + 10_000 * ti, objects=(task,),
+            collect(CollectConfig(mode=kind, episodes=n, out=d, split=split,
+                                  seed=object_seed(config, task, kind), objects=(task,),
                                   workers=config.workers, resume=d.exists(),
                                   grasps=GraspSelection(config.grasps)), echo=echo)
             timings[f"collect_{kind.value}_{task}"] = time.monotonic() - t0
-    results: dict[str, Any] = {"config": asdict(config), "arms": {}}
-    for arm in config.arms:
-        n1, n2 = config.full_per_task(arm), config.n2(arm)
-        mix_dir, run_dir = out / "mix" / arm, out / "runs" / arm
-        eval_dir = out / "eval" / arm
-        # 2. Mix.
-        if not (mix_dir / "manifest.json").exists():
-            _log(echo, f"{arm}: mixing N1={n1} N2={n2} per task")
-            plan = plan_mix([out / "data" / "full" / t for t in config.tasks],
-                            [out / "data" / "srp" / t for t in config.tasks] if n2 else [],
-                            n1, n2, seed=config.seed, per_task=True,
-                            report=lambda line: _log(echo, line))
+    store = out / "episode_steps"  # one detector pass per bag, shared by every arm
+    trained: set[str] = set()
+    for arm in arms:
+        train_key = _train_key(arm, arms)
+        mix_dir = out / "mix" / train_key
+        # 2. Mix (the same full-stage draw in every arm of a sweep point: one stream per pool).
+        if train_key not in trained and not (mix_dir / "manifest.json").exists():
+            _log(echo, f"{arm.key}: mixing N1={arm.n1} N2={arm.n2} per task")
+            plan = plan_mix([out / "data" / "full" / t for t in arm.full_tasks],
+                            [out / "data" / "srp" / t for t in arm.srp_tasks],
+                            arm.n1, arm.n2, seed=config.seed, per_task=True,
+                            report=lambda line: _log(echo, line),
+                            srp_only_tasks=tuple(t for t in arm.srp_tasks
+                                                 if t not in arm.full_tasks))
             write_mix(plan, mix_dir)
             if config.policy == "vision":
                 build_cache(mix_dir, progress=lambda line: _log(echo, line))
-        # 3. Train (the state policy: the same number of optimiser steps in every arm).
-        if not (run_dir / "best.pt").exists():
-            t0 = time.monotonic()
-            if config.policy == "state":
-                _log(echo, f"{arm}: training {config.train_steps} steps")
-                train_state(mix_dir, run_dir,
-                            StateTrainConfig(steps=config.train_steps, seed=config.seed),
-                            resume=run_dir.exists(), progress=lambda line: _log(echo, line),
-                            show_bar=False)
-            else:
-                _log(echo, f"{arm}: training {config.epochs} epochs")
-                train(mix_dir, run_dir, epochs=config.epochs, resume=run_dir.exists(),
-                      seed=config.seed, batch_size=config.batch_size, lr=config.lr)
-            timings[f"train_{arm}"] = time.monotonic() - t0
-        # 4. Evaluate.
-        if not (eval_dir / "eval_report.json").exists():
-            _log(echo, f"{arm}: evaluating {config.eval_trials} {config.eval_split.value} trials")
-            t0 = time.monotonic()
-            evaluate(EvalConfig(run=run_dir, split=config.eval_split, init=config.eval_init,
-                                trials=config.eval_trials, out=eval_dir, seed=config.seed,
-                                objects=config.tasks, workers=config.workers,
-                                max_trial_s=config.max_trial_s, bags=config.bags), echo=echo)
-            timings[f"eval_{arm}"] = time.monotonic() - t0
-        report = json.loads((eval_dir / "eval_report.json").read_text())
-        results["arms"][arm] = {
-            "label": LABELS[arm], "n1": n1, "n2": n2,
-            "p_srp": n2 / (n1 + n2), "trajectories_per_task": n1 + n2,
-            "overall": report["overall"], "per_object": report["per_object"],
-            "outcomes": report["outcomes"],
-        }
+        for seed in config.train_seeds:
+            run_dir = out / "runs" / train_key / f"seed{seed}"
+            # 3. Train: the same number of optimiser steps in every arm.
+            if not (run_dir / "best.pt").exists():
+                t0 = time.monotonic()
+                _log(echo, f"{train_key} seed {seed}: training")
+                if config.policy == "state":
+                    train_state(mix_dir, run_dir,
+                                StateTrainConfig(steps=config.train_steps, seed=seed),
+                                resume=run_dir.exists(), progress=lambda line: _log(echo, line),
+                                show_bar=False, episode_store=store)
+                else:
+                    train(mix_dir, run_dir, epochs=config.epochs, resume=run_dir.exists(),
+                          seed=seed, batch_size=config.batch_size, lr=config.lr)
+                timings[f"train_{train_key}_seed{seed}"] = time.monotonic() - t0
+            # 4. Evaluate on the same scene seeds in every arm (paired).
+            for split, trials in _splits(config):
+                eval_dir = out / "eval" / arm.key / f"seed{seed}" / split.value
+                if (eval_dir / "eval_report.json").exists():
+                    continue
+                _log(echo, f"{arm.key} seed {seed}: evaluating {trials} {split.value} trials")
+                t0 = time.monotonic()
+                evaluate(EvalConfig(run=run_dir, split=split, init=config.eval_init,
+                                    trials=trials, out=eval_dir, seed=config.seed,
+                                    objects=arm.eval_objects, workers=config.workers,
+                                    max_trial_s=config.max_trial_s, bags=config.bags,
+                                    resume=eval_dir.exists()), echo=echo)
+                timings[f"eval_{arm.key}_seed{seed}_{split.value}"] = time.monotonic() - t0
+        trained.add(train_key)
+    results = summarize_study(config, arms, out)
     results["wall_s"] = round(time.monotonic() - t_start, 1)
     results["step_wall_s"] = {k: round(v, 1) for k, v in timings.items()}
-    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
-    (out / "results.md").write_text(results_table(results) + "\n")
-    plot_results(results, out / "success.png")
+    write_json_atomic(out / "results.json", results)
+    write_text_atomic(out / "results.md", results_table(results) + "\n")
+    plot_study(results, out)
     return results
 
 
+def _train_key(arm: Arm, arms: tuple[Arm, ...]) -> str:
+    """The arm whose training run this arm shares (the novel target's no-data arm is the
+    smallest sweep point's w/o SRP mixture; only what it is evaluated on differs)."""
+    if arm.kind is ArmKind.NOVEL_NONE:
+        for other in arms:
+            if (other.kind is ArmKind.WO_SRP and other.n1 == arm.n1
+                    and other.full_tasks == arm.full_tasks):
+                return other.key
+    return arm.key
+
+
+def _splits(config: ExperimentConfig) -> list[tuple[Split, int]]:
+    out = [(config.eval_split, config.eval_trials)]
+    if config.reference_split is not None and config.reference_split != config.eval_split:
+        out.append((config.reference_split, config.reference_trials))
+    return out
+
+
+def _rows(out: Path, arm: Arm, seed: int, split: Split) -> list[dict[str, Any]]:
+    report = json.loads((out / "eval" / arm.key / f"seed{seed}" / split.value /
+                         "eval_report.json").read_text())
+    rows: list[dict[str, Any]] = report["trials"]
+    return rows
+
+
+def _placed(rows: list[dict[str, Any]], seed: int) -> dict[object, bool]:
+    return {(seed, r["seed"]): float(r["score"]) >= 1.0 for r in rows}
+
+
+def summarize_study(config: ExperimentConfig, arms: tuple[Arm, ...], out: Path
+                    ) -> dict[str, Any]:
+    """Every arm pooled over training seeds, the paired comparisons, the mixture fit."""
+    results: dict[str, Any] = {"config": json.loads(json.dumps(asdict(config), default=str)),
+                               "arms": {}, "comparisons": [], "mixture_fit": None}
+    placed: dict[str, dict[object, bool]] = {}
+    for arm in arms:
+        entry: dict[str, Any] = {"key": arm.key, "kind": arm.kind.value, "label": arm.label,
+                                 "n1": arm.n1, "n2": arm.n2, "p_srp": round(arm.p_srp, 4),
+                                 "trajectories_per_task": arm.n1 + arm.n2,
+                                 "eval_objects": list(arm.eval_objects), "splits": {},
+                                 "sweep_n1": int(arm.key[3:5]) if arm.key.startswith("n1_")
+                                 else None}
+        for split, _trials in _splits(config):
+            rows, per_seed, pairs = [], {}, {}
+            for seed in config.train_seeds:
+                r = _rows(out, arm, seed, split)
+                rows += r
+                s = summarize_trials(r)["overall"]
+                per_seed[str(seed)] = s["placed_rate"]  # type: ignore[index]
+                pairs.update(_placed(r, seed))
+            summary = summarize_trials(rows)
+            entry["splits"][split.value] = {**summary, "placed_per_seed": per_seed}
+            if split is config.eval_split:
+                placed[arm.key] = pairs
+        results["arms"][arm.key] = entry
+    by_key = {a.key: a for a in arms}
+    name = config.eval_split.value
+    for n1, wo, w in config.design().sweep_pairs():
+        results["comparisons"].append(_compare(f"N1={n1}", results, placed, wo, w, name))
+    if "novel/none" in by_key and "novel/srp" in by_key:
+        results["comparisons"].append(_compare("novel target", results, placed,
+                                               by_key["novel/none"], by_key["novel/srp"], name))
+    mixture = [a for a in arms if a.kind is ArmKind.MIXTURE]
+    if len(mixture) >= 2:
+        ps = [a.p_srp for a in mixture]
+        rates = [results["arms"][a.key]["splits"][name]["placed_rate"] for a in mixture]
+        k, b = fit_log_mixture(ps, rates)
+        results["mixture_fit"] = {"k": round(k, 4), "b": round(b, 4), "p_srp": ps,
+                                  "placed_rate": rates,
+                                  "law": "SR = k ln(1 - p_srp) + b"}
+    return results
+
+
+def _compare(name: str, results: dict[str, Any], placed: dict[str, dict[object, bool]],
+             first: Arm, second: Arm, split: str) -> dict[str, Any]:
+    """The paired test and the issue's goal between two arms (success = placed, score 1)."""
+    a = results["arms"][first.key]["splits"][split]
+    b = results["arms"][second.key]["splits"][split]
+    pairs = paired_outcomes(placed[first.key], placed[second.key])
+    diff = (b["placed_rate"] or 0.0) - (a["placed_rate"] or 0.0)
+    separate = b["placed_ci95"][0] > a["placed_ci95"][1]
+    return {"name": name, "first": first.key, "second": second.key, **pairs,
+            "mcnemar_p": round(mcnemar_exact(pairs["only_first"], pairs["only_second"]), 5),
+            "difference": round(diff, 4), "intervals_separate": separate,
+            "goal_regime": (a["placed_rate"] or 0.0) < 0.5,
+            "goal_met": diff >= 0.15 and separate}
+
+
+def _fmt_rate(block: dict[str, Any], key: str, ci: str) -> str:
+    rate = block[key]
+    if rate is None:
+        return "-"
+    lo, hi = block[ci]
+    return f"{rate:.2f} [{lo:.2f}, {hi:.2f}]"
+
+
 def results_table(results: dict[str, Any]) -> str:
-    """Markdown table of the arms."""
+    """Markdown tables: the arms, then the paired comparisons."""
     split = results["config"]["eval_split"]
-    lines = [f"| arm | N1 | N2 | p_srp | {split} success [95% CI] | mean score | trials |",
-             "|---|---|---|---|---|---|---|"]
+    seeds = len(results["config"]["train_seeds"])
+    lines = [f"| arm | N1 | N2 | p_srp | evaluated on | {split} placed (score 1) [95% CI] | "
+             f"lifted [95% CI] | mean score | trials ({seeds} training seed(s)) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for arm in results["arms"].values():
-        o = arm["overall"]
-        rate = "-" if o["success_rate"] is None else f"{o['success_rate']:.2f}"
-        lo, hi = o["ci95"]
+        o = arm["splits"][split]["overall"]
         score = "-" if o["mean_score"] is None else f"{o['mean_score']:.2f}"
+        objects = ", ".join(arm["eval_objects"])
         lines.append(f"| {arm['label']} | {arm['n1']} | {arm['n2']} | {arm['p_srp']:.2f} | "
-                     f"{rate} [{lo:.2f}, {hi:.2f}] | {score} | {o['trials']} |")
+                     f"{objects} | {_fmt_rate(o, 'placed_rate', 'placed_ci95')} | "
+                     f"{_fmt_rate(o, 'success_rate', 'ci95')} | {score} | {o['trials']} |")
+    if results["comparisons"]:
+        lines += ["", "| comparison | pairs | only w/o | only w/ | McNemar p | difference | "
+                      "intervals separate | goal (+15 points, separate) |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for c in results["comparisons"]:
+            goal = "met" if c["goal_met"] else "missed"
+            lines.append(f"| {c['name']} | {c['pairs']} | {c['only_first']} | "
+                         f"{c['only_second']} | {c['mcnemar_p']:.3f} | {c['difference']:+.2f} | "
+                         f"{'yes' if c['intervals_separate'] else 'no'} | {goal} |")
+    fit = results.get("mixture_fit")
+    if fit:
+        lines += ["", f"mixture law fit: SR = {fit['k']:.3f} ln(1 - p_srp) + {fit['b']:.3f}"]
     return "\n".join(lines)
 
 
-def plot_results(results: dict[str, Any], path: Path) -> None:
-    """Success per arm (with 95% intervals) and success against trajectories per task."""
+def plot_study(results: dict[str, Any], out: Path) -> None:
+    """sweep.png (placed against N1), mixture.png (against p_srp, with the log fit) and
+    novel.png, each with 95% Wilson intervals."""
+    import math
+
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    split = results["config"]["eval_split"]
     arms = list(results["arms"].values())
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
-    rates = [x["overall"]["success_rate"] or 0.0 for x in arms]
-    los = [r - x["overall"]["ci95"][0] for r, x in zip(rates, arms, strict=True)]
-    his = [x["overall"]["ci95"][1] - r for r, x in zip(rates, arms, strict=True)]
-    a.bar([x["label"] for x in arms], rates, yerr=[los, his], capsize=6,
-          color=["#888", "#2a7", "#27a"][: len(arms)])
-    a.set_ylim(0, 1)
-    a.set_ylabel(f"{results['config']['eval_split']} success")
-    a.set_title("success with 95% Wilson intervals")
-    a.tick_params(axis="x", labelrotation=15)
-    xs = [x["trajectories_per_task"] for x in arms]
-    b.errorbar(xs, rates, yerr=[los, his], fmt="o", capsize=6)
-    for x, r, arm in zip(xs, rates, arms, strict=True):
-        b.annotate(arm["label"], (x, r), textcoords="offset points", xytext=(6, 6))
-    b.set_xlabel("trajectories per task (N1 + N2)")
-    b.set_ylabel("success")
-    b.set_ylim(0, 1)
-    b.set_title("success against N1 + N2")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+
+    def point(arm: dict[str, Any]) -> tuple[float, float, float]:
+        o = arm["splits"][split]["overall"]
+        r = o["placed_rate"] or 0.0
+        return r, r - o["placed_ci95"][0], o["placed_ci95"][1] - r
+
+    sweep = [a for a in arms if a["kind"] in ("wo_srp", "w_srp", "upper")]
+    if sweep:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for kind, colour in (("wo_srp", "#888"), ("w_srp", "#2a7"), ("upper", "#27a")):
+            sel = [a for a in sweep if a["kind"] == kind]
+            if not sel:
+                continue
+            pts = [point(a) for a in sel]
+            ax.errorbar([a["sweep_n1"] for a in sel],
+                        [p[0] for p in pts], yerr=[[p[1] for p in pts], [p[2] for p in pts]],
+                        fmt="o-", capsize=5, color=colour, label=sel[0]["label"].split(" (")[0])
+        ax.set_xlabel("N1 (full-stage episodes per task)")
+        ax.set_ylabel(f"{split} placed (score 1)")
+        ax.set_ylim(0, 1)
+        ax.legend()
+        ax.set_title("N1 sweep, 95% Wilson intervals")
+        fig.tight_layout()
+        fig.savefig(out / "sweep.png", dpi=110)
+        plt.close(fig)
+    mixture = [a for a in arms if a["kind"] == "mixture"]
+    if mixture:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        pts = [point(a) for a in mixture]
+        ps = [a["p_srp"] for a in mixture]
+        ax.errorbar(ps, [p[0] for p in pts], yerr=[[p[1] for p in pts], [p[2] for p in pts]],
+                    fmt="o", capsize=5, color="#2a7", label="measured")
+        fit = results.get("mixture_fit")
+        if fit:
+            xs = [i / 100 for i in range(0, 96)]
+            ax.plot(xs, [fit["k"] * math.log(1 - x) + fit["b"] for x in xs], "--", color="#555",
+                    label=f"{fit['k']:.2f} ln(1 - p) + {fit['b']:.2f}")
+        ax.set_xlabel(f"p_srp at N1 + N2 = {mixture[0]['trajectories_per_task']} per task")
+        ax.set_ylabel(f"{split} placed (score 1)")
+        ax.set_ylim(0, 1)
+        ax.legend()
+        ax.set_title("mixture curve")
+        fig.tight_layout()
+        fig.savefig(out / "mixture.png", dpi=110)
+        plt.close(fig)
+    novel = [a for a in arms if a["kind"] in ("novel_none", "novel_srp")]
+    if novel:
+        fig, ax = plt.subplots(figsize=(5, 4))
+        pts = [point(a) for a in novel]
+        ax.bar([a["label"].split(" (")[0] for a in novel], [p[0] for p in pts],
+               yerr=[[p[1] for p in pts], [p[2] for p in pts]], capsize=6,
+               color=["#888", "#2a7"][: len(novel)])
+        ax.set_ylim(0, 1)
+        ax.set_ylabel(f"{split} placed (score 1)")
+        ax.set_title(f"novel target {', '.join(novel[0]['eval_objects'])}")
+        fig.tight_layout()
+        fig.savefig(out / "novel.png", dpi=110)
+        plt.close(fig)

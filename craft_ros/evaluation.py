@@ -77,11 +77,57 @@ def summarize_trials(rows: Sequence[Mapping[str, object]]) -> dict[str, object]:
         k = sum(1 for r in sel if r["success"])
         lo, hi = wilson_interval(k, n)
         scores = [float(r["score"]) for r in sel]  # type: ignore[arg-type]
+        placed = sum(1 for s in scores if s >= 1.0)
         return {"trials": n, "successes": k, "success_rate": k / n if n else None,
-                "ci95": [lo, hi], "mean_score": sum(scores) / n if n else None}
+                "ci95": [lo, hi], "mean_score": sum(scores) / n if n else None,
+                "placed": placed, "placed_rate": placed / n if n else None,
+                "placed_ci95": list(wilson_interval(placed, n))}
 
     objects = sorted({str(r["object"]) for r in rows})
     outcomes = {o.value: sum(1 for r in rows if r["outcome"] == o.value) for o in Outcome}
     return {"overall": block(rows),
             "per_object": {o: block([r for r in rows if r["object"] == o]) for o in objects},
             "outcomes": outcomes}
+
+
+def mcnemar_exact(b: int, c: int) -> float:
+    """Two-sided exact McNemar p-value from the discordant pairs of a paired comparison.
+
+    b: pairs where only the first arm succeeded, c: only the second. Under the null each
+    discordant pair goes either way with probability 1/2 (a binomial test on b of b + c).
+    """
+    if b < 0 or c < 0:
+        raise ValueError(f"discordant counts must be >= 0, got {b}, {c}")
+    n = b + c
+    if n == 0:
+        return 1.0
+    k = min(b, c)
+    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0 ** n
+    return min(1.0, 2.0 * tail)
+
+
+def paired_outcomes(first: Mapping[object, bool], second: Mapping[object, bool]
+                    ) -> dict[str, int]:
+    """Counts of a paired comparison over the keys both arms ran (the same scene seeds):
+    both succeeded, only the first, only the second, neither."""
+    keys = sorted(set(first) & set(second), key=str)
+    out = {"pairs": len(keys), "both": 0, "only_first": 0, "only_second": 0, "neither": 0}
+    for key in keys:
+        a, b = bool(first[key]), bool(second[key])
+        out["both" if a and b else "only_first" if a else "only_second" if b else "neither"] += 1
+    return out
+
+
+def fit_log_mixture(p_srp: Sequence[float], rates: Sequence[float]) -> tuple[float, float]:
+    """Least-squares fit of the paper's mixture law SR = k ln(1 - p_srp) + b; (k, b).
+
+    Needs at least two distinct p_srp below 1.
+    """
+    if len(set(p_srp)) < 2 or any(p >= 1.0 or p < 0.0 for p in p_srp):
+        raise ValueError("need at least two distinct p_srp in [0, 1)")
+    xs = [math.log(1.0 - p) for p in p_srp]
+    n = len(xs)
+    mx, my = sum(xs) / n, sum(rates) / n
+    k = sum((x - mx) * (y - my) for x, y in zip(xs, rates, strict=True)) / \
+        sum((x - mx) ** 2 for x in xs)
+    return k, my - k * mx

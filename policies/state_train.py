@@ -197,8 +197,9 @@ def train_state(mix_dir: Path, out_dir: Path, cfg: StateTrainConfig,
                 step_config: StepConfig | None = None,
                 policy_config: StatePolicyConfig | None = None, resume: bool = False,
                 progress: Callable[[str], None] | None = None,
-                show_bar: bool = True) -> StateTrainResult:
-    """Train (or resume) a state policy on MIX for cfg.steps optimiser steps."""
+                show_bar: bool = True, episode_store: Path | None = None) -> StateTrainResult:
+    """Train (or resume) a state policy on MIX for cfg.steps optimiser steps (episode_store:
+    see ensure_state_cache)."""
     t_start = time.perf_counter()
     say = progress or (lambda _l: None)
     mix_dir, out_dir = Path(mix_dir), Path(out_dir)
@@ -213,7 +214,7 @@ def train_state(mix_dir: Path, out_dir: Path, cfg: StateTrainConfig,
         raise StateTrainError(f"{out_dir}: exists already, refusing to overwrite a run "
                               "(use --resume to continue it)")
     steps_cfg = StepConfig.from_dict(ckpt["step_config"]) if ckpt else (step_config or StepConfig())
-    cache = ensure_state_cache(mix_dir, steps_cfg, say)
+    cache = ensure_state_cache(mix_dir, steps_cfg, say, episode_store=episode_store)
     tokenizer = Tokenizer(ckpt["vocab"]) if ckpt else Tokenizer()
     episodes = cache.index["episodes"]
     val = _val_episodes(len(episodes), cfg)

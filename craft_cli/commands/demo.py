@@ -24,5 +24,5 @@ def run(args: argparse.Namespace) -> int:
     results = run_experiment(ExperimentConfig.load(args.config), args.out)
     print(results_table(results))
     print(f"bags, manifests, checkpoints and plots under {args.out}/ "
-          f"(success plot: {args.out / 'success.png'}); wall {results['wall_s']} s")
+          f"(N1 sweep plot: {args.out / 'sweep.png'}); wall {results['wall_s']} s")
     return 0

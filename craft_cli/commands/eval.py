@@ -22,6 +22,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-trial-s", type=float, default=20.0, help="sim seconds per trial")
     p.add_argument("--no-bags", dest="bags", action="store_false",
                    help="no recorder: results only (faster; bags are on by default)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted evaluation in --out (same arguments)")
     p.set_defaults(func=run)
 
 
@@ -34,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
                         trials=args.trials, out=out, seed=args.seed,
                         objects=tuple(o.strip() for o in args.objects.split(",") if o.strip()),
                         workers=args.workers, max_trial_s=args.max_trial_s,
-                        bags=args.bags)
+                        bags=args.bags, resume=args.resume)
     report = evaluate(config)
     print(format_report(report))
     print(f"report: {out / 'eval_report.json'}")

@@ -8,7 +8,8 @@ from pathlib import Path
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the subcommand."""
-    p = sub.add_parser("experiment", help="the paper's SRP comparison in miniature")
+    p = sub.add_parser("experiment",
+                       help="the paper's SRP study: N1 sweep, mixture curve, novel target")
     p.add_argument("config", type=Path, help="experiment YAML (see configs/)")
     p.add_argument("--out", type=Path, default=None, help="default: bags/experiments/NAME")
     p.set_defaults(func=run)
@@ -22,6 +23,7 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or Path("bags/experiments") / config.name
     results = run_experiment(config, out)
     print(results_table(results))
-    print(f"results: {out / 'results.json'}, plot: {out / 'success.png'}, "
-          f"wall {results['wall_s']} s")
+    plots = ", ".join(str(out / f) for f in ("sweep.png", "mixture.png", "novel.png")
+                      if (out / f).exists())
+    print(f"results: {out / 'results.json'}, plots: {plots}, wall {results['wall_s']} s")
     return 0

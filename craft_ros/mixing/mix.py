@@ -104,17 +104,22 @@ def _order(pool: Sequence[Candidate]) -> list[Candidate]:
     return sorted(pool, key=lambda x: (x.target, x.episode_id, x.bag))
 
 
-def _draw(rng: np.random.Generator, pool: list[Candidate], n: int) -> list[Candidate]:
-    idx = rng.choice(len(pool), size=n, replace=False) if n else np.zeros(0, int)
-    return [pool[i] for i in sorted(int(i) for i in idx)]
+def _draw(seed: int, stream: str, pool: list[Candidate], n: int) -> list[Candidate]:
+    """The first n of one seeded shuffle of the pool: a smaller draw is a subset of a larger
+    one (the N1 points of a sweep are nested), and each pool (full-stage or SRP, per task) has
+    its own stream, so how many SRP episodes are drawn never changes the full-stage ones."""
+    key = [seed, *(ord(ch) for ch in stream)]
+    order = np.random.default_rng(key).permutation(len(pool))[:n]
+    return [pool[i] for i in sorted(int(i) for i in order)]
 
 
 def select_episodes(full: Sequence[Candidate], srp: Sequence[Candidate], n1: int, n2: int,
-                    seed: int, per_task: bool = False) -> Selection:
-    """Draw N1 full-stage and N2 SRP episodes (per task: that many of each per target)."""
+                    seed: int, per_task: bool = False,
+                    srp_only_tasks: Sequence[str] = ()) -> Selection:
+    """Draw N1 full-stage and N2 SRP episodes (per task: that many of each per target with
+    full-stage episodes, and N2 SRP of each of srp_only_tasks, e.g. a novel object)."""
     if n1 < 1 or n2 < 0:
         raise MixError(f"need N1 >= 1 and N2 >= 0, got N1={n1} N2={n2}")
-    rng = np.random.default_rng(seed)
     fpool, spool = _order(full), _order(srp)
     if not per_task:
         short = []
@@ -124,7 +129,8 @@ def select_episodes(full: Sequence[Candidate], srp: Sequence[Candidate], n1: int
             short.append(f"{n2} SRP episodes requested, {len(spool)} usable")
         if short:
             raise MixError("too few episodes: " + "; ".join(short))
-        return Selection(tuple(_draw(rng, fpool, n1)), tuple(_draw(rng, spool, n2)))
+        return Selection(tuple(_draw(seed, "full", fpool, n1)),
+                         tuple(_draw(seed, "srp", spool, n2)))
     tasks = sorted({x.target for x in fpool})
     if not tasks:
         raise MixError("too few episodes: no usable full-stage episode, so no task")
@@ -134,16 +140,22 @@ def select_episodes(full: Sequence[Candidate], srp: Sequence[Candidate], n1: int
         by_f[x.target].append(x)
     for x in spool:
         by_s[x.target].append(x)
+    overlap = sorted(set(srp_only_tasks) & set(tasks))
+    if overlap:
+        raise MixError(f"SRP-only tasks {overlap} have full-stage episodes")
+    srp_tasks = sorted(set(tasks) | set(srp_only_tasks)) if n2 else []
     short = [f"task {t}: {len(by_f[t])}/{n1} full-stage, {len(by_s[t])}/{n2} SRP usable"
-             for t in tasks if len(by_f[t]) < n1 or len(by_s[t]) < n2]
+             for t in sorted(set(tasks) | set(srp_tasks))
+             if (t in tasks and len(by_f[t]) < n1) or (t in srp_tasks and len(by_s[t]) < n2)]
     if short:
         raise MixError("too few episodes per task: " + "; ".join(short))
     chosen_f: list[Candidate] = []
     chosen_s: list[Candidate] = []
     for t in tasks:
-        chosen_f += _draw(rng, by_f[t], n1)
-        chosen_s += _draw(rng, by_s[t], n2)
-    return Selection(tuple(chosen_f), tuple(chosen_s), tuple(tasks))
+        chosen_f += _draw(seed, f"full/{t}", by_f[t], n1)
+    for t in srp_tasks:
+        chosen_s += _draw(seed, f"srp/{t}", by_s[t], n2)
+    return Selection(tuple(chosen_f), tuple(chosen_s), tuple(sorted(set(tasks) | set(srp_tasks))))
 
 
 @dataclass(frozen=True)
@@ -295,10 +307,11 @@ def _totals(episodes: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
 def plan_mix(full_dirs: Sequence[Path], srp_dirs: Sequence[Path], n1: int | None,
              n2: int | None, *, seed: int = 0, per_task: bool = False,
              repeat: RepeatPolicy = RepeatPolicy.AUTO, cache: CacheConfig | None = None,
-             report: Report | None = None) -> MixPlan:
+             report: Report | None = None, srp_only_tasks: Sequence[str] = ()) -> MixPlan:
     """Validate every input and choose the mixture; writes nothing. MixError if impossible.
 
-    n1 or n2 None means every usable episode of that pool (not with per_task).
+    n1 or n2 None means every usable episode of that pool (not with per_task); with per_task,
+    srp_only_tasks (targets without full-stage data) get N2 SRP episodes each too.
     """
     if not isinstance(repeat, RepeatPolicy):
         raise MixError(f"repeat must be a RepeatPolicy, got {repeat!r}")
@@ -332,7 +345,8 @@ def plan_mix(full_dirs: Sequence[Path], srp_dirs: Sequence[Path], n1: int | None
     n1 = len(cands["full"]) if n1 is None else n1
     n2 = len(cands["srp"]) if n2 is None else n2
     try:
-        sel = select_episodes(cands["full"], cands["srp"], n1, n2, seed, per_task)
+        sel = select_episodes(cands["full"], cands["srp"], n1, n2, seed, per_task,
+                              srp_only_tasks)
     except MixError as e:
         if skipped:
             raise MixError(f"{e} ({len(skipped)} bag(s) skipped, see above)") from None

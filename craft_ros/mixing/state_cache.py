@@ -79,15 +79,20 @@ def _fresh(path: Path, key: str) -> bool:
     return bool(index.get("key") == key and all((path / f"{a}.npy").exists() for a in ARRAYS))
 
 
-def ensure_state_cache(mix_dir: Path, config: StepConfig,
-                       progress: Progress | None = None) -> StateCache:
-    """The state cache of MIX, built first if missing or stale."""
+def ensure_state_cache(mix_dir: Path, config: StepConfig, progress: Progress | None = None,
+                       episode_store: Path | None = None) -> StateCache:
+    """The state cache of MIX, built first if missing or stale.
+
+    episode_store: a directory of per-episode steps shared by several mixtures of the same
+    bags (an experiment's arms), so the detector runs over each bag once.
+    """
     mix_dir = Path(mix_dir)
     manifest = read_manifest(mix_dir)
     key = state_cache_key(manifest, config)
     path = mix_dir / STATE_CACHE_DIR
     if not _fresh(path, key):
-        build_state_cache(mix_dir, manifest, config, key, progress or (lambda _l: None))
+        build_state_cache(mix_dir, manifest, config, key, progress or (lambda _l: None),
+                          episode_store=episode_store)
     index = json.loads((path / "index.json").read_text())
     arrays = {a: np.load(path / f"{a}.npy") for a in ARRAYS}
     return StateCache(path, arrays, index)
@@ -102,26 +107,56 @@ def _progress(results: Iterator[EpisodeSteps | str], eps: list[dict[str, Any]],
         yield r
 
 
-def _steps_of(bag: str, config: StepConfig) -> EpisodeSteps | str:
-    """One episode's steps, or the one-line reason it has none (runs in a worker process)."""
+def episode_key(source: dict[str, Any], config: StepConfig) -> str:
+    """sha256 of what one episode's steps depend on: its MCAP files' digests and the config."""
+    text = json.dumps({"format": STATE_CACHE_FORMAT, "mcap": source["mcap"],
+                       "config": config.to_dict()}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _steps_of(bag: str, config: StepConfig, stored: Path | None = None) -> EpisodeSteps | str:
+    """One episode's steps, or the one-line reason it has none (runs in a worker process);
+    read from, or else written to, `stored` (an .npz of the episode store) when given."""
+    if stored is not None and stored.exists():
+        with np.load(stored) as z:
+            if "reason" in z:
+                return str(z["reason"])
+            return EpisodeSteps(z["frames"], z["obs"], z["actions"], z["mask"],
+                                float(z["still_fraction"]))
     try:
-        return episode_steps(load_trajectory(Path(bag), depth=True), config)
+        steps: EpisodeSteps | str = episode_steps(load_trajectory(Path(bag), depth=True), config)
     except (EpisodeLoadError, StepError) as err:
-        return str(err)
+        steps = str(err)
+    if stored is not None:
+        tmp = stored.with_name(f".{stored.name}.{os.getpid()}.tmp.npz")
+        if isinstance(steps, str):
+            np.savez(tmp, reason=np.array(steps))
+        else:
+            np.savez(tmp, frames=steps.frames, obs=steps.obs, actions=steps.actions,
+                     mask=steps.mask, still_fraction=np.array(steps.still_fraction))
+        os.replace(tmp, stored)
+    return steps
 
 
 def build_state_cache(mix_dir: Path, manifest: dict[str, Any], config: StepConfig, key: str,
-                      say: Progress, workers: int | None = None) -> None:
+                      say: Progress, workers: int | None = None,
+                      episode_store: Path | None = None) -> None:
     """Run the detector over every episode's table frames (episodes in parallel processes,
-    one per core by default) and write the step arrays."""
+    one per core by default; each once per episode_store) and write the step arrays."""
     t0 = time.perf_counter()
     parts: dict[str, list[NDArray[Any]]] = {a: [] for a in ARRAYS}
     episodes: list[dict[str, Any]] = []
     off = 0
     eps = manifest["episodes"]
+    stored: list[Path | None] = [None] * len(eps)
+    if episode_store is not None:
+        episode_store.mkdir(parents=True, exist_ok=True)
+        sources = {src["bag"]: src for src in manifest["sources"]}
+        stored = [episode_store / f"{episode_key(sources[ep['bag']], config)}.npz"
+                  for ep in eps]
     n_workers = max(1, min(workers or os.cpu_count() or 1, len(eps)))
     with ProcessPoolExecutor(n_workers, mp_context=get_context("spawn")) as pool:
-        results = pool.map(_steps_of, [ep["bag"] for ep in eps], [config] * len(eps))
+        results = pool.map(_steps_of, [ep["bag"] for ep in eps], [config] * len(eps), stored)
         done = list(_progress(results, eps, say, t0))
     skipped = [{"episode_id": ep["episode_id"], "reason": r}
                 for ep, r in zip(eps, done, strict=True) if isinstance(r, str)]

@@ -3,6 +3,7 @@ the table frames), fixed-step training, exact resume, runtime and the CLI."""
 
 from __future__ import annotations
 
+import json
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
@@ -116,3 +117,36 @@ def test_runtime_and_cli(mix: Path, tmp_path: Path, capsys: pytest.CaptureFixtur
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(CheckpointError, match="not a readable checkpoint"):
         load_state_policy(tmp_path / "junk.pt")
+
+
+def test_an_interrupted_evaluation_resumes_the_missing_trials_only(
+        mix: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`craft eval --resume` reruns exactly the scenes without a result, through the graph."""
+    code, _, err = craft_inprocess(capsys, "train", mix, "--out", tmp_path / "run",
+                                   "--policy", "state", "--steps", 20)
+    assert code == 0, err
+    out = tmp_path / "eval"
+    args = ["eval", tmp_path / "run", "--split", "test", "--trials", 2, "--workers", 1,
+            "--max-trial-s", 1.5, "--no-bags", "--out", out]
+    code, _, err = craft_inprocess(capsys, *args)
+    assert code == 0, err
+    results = out / "results" / "worker0.jsonl"
+    lines = results.read_text().splitlines()
+    seeds = [json.loads(line)["seed"] for line in lines]
+    assert len(seeds) == 2
+    # As if the run had died during its second trial, half-way through writing its line.
+    results.write_text(lines[0] + "\n" + lines[1][: len(lines[1]) // 2])
+    (out / "eval_report.json").unlink()
+    code, _, err = craft_inprocess(capsys, *args)
+    assert code == 2
+    assert "already holds an evaluation" in err
+    assert "--resume" in err
+    code, _, err = craft_inprocess(capsys, *args[:5], 3, *args[6:], "--resume")
+    assert code == 2
+    assert "trials differ" in err
+    code, _, err = craft_inprocess(capsys, *args, "--resume")
+    assert code == 0, err
+    assert "1 done already" in err
+    report = json.loads((out / "eval_report.json").read_text())
+    assert sorted(t["seed"] for t in report["trials"]) == sorted(seeds)
+    assert report["overall"]["trials"] == 2

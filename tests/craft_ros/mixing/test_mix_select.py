@@ -58,6 +58,31 @@ def test_per_task_draws_n1_and_n2_of_each_task_with_full_episodes():
     assert sel == select_episodes(FULL, SRP, 3, 10, seed=1, per_task=True)
 
 
+
+def test_the_full_stage_draw_is_the_same_with_and_without_srp_and_nested_over_n1():
+    """Arms of a study differ only in what they are meant to: w/o and w/ SRP at one N1 train on
+    the same full-stage episodes, and a smaller N1 is a subset of a larger one."""
+    for per_task in (False, True):
+        wo = select_episodes(FULL, SRP, 3, 0, seed=4, per_task=per_task)
+        w = select_episodes(FULL, SRP, 3, 9, seed=4, per_task=per_task)
+        assert wo.full == w.full
+        big = select_episodes(FULL, SRP, 4, 12, seed=4, per_task=per_task)
+        assert set(wo.full) <= set(big.full)
+        assert set(w.srp) <= set(big.srp)
+
+
+def test_srp_only_tasks_get_n2_srp_episodes_and_no_full_ones():
+    sel = select_episodes(FULL, SRP, 2, 5, seed=0, per_task=True,
+                          srp_only_tasks=("green_cylinder",))
+    assert sel.tasks == ("blue_block", "green_cylinder", "red_cube")
+    assert sum(c.target == "green_cylinder" for c in sel.srp) == 5
+    assert not any(c.target == "green_cylinder" for c in sel.full)
+    with pytest.raises(MixError, match=r"SRP-only tasks \['red_cube'\] have full-stage"):
+        select_episodes(FULL, SRP, 2, 5, seed=0, per_task=True, srp_only_tasks=("red_cube",))
+    with pytest.raises(MixError, match="task green_cylinder: 0/2 full-stage, 5/6 SRP"):
+        select_episodes(FULL, SRP, 2, 6, seed=0, per_task=True,
+                        srp_only_tasks=("green_cylinder",))
+
 def test_too_few_episodes_is_an_error_naming_the_shortfall():
     with pytest.raises(MixError, match="11 full-stage episodes requested, 10 usable"):
         select_episodes(FULL, SRP, 11, 4, seed=0)
