@@ -120,13 +120,18 @@ def evaluate(config: EvalConfig, echo: TextIO = sys.stderr) -> dict[str, Any]:
         "trials_per_min": round((len(rows) - before) / wall * 60, 2) if wall > 0 else None,
         "worker_exits": {str(w): e.name for w, e in exits.items()},
         **summarize_trials(rows), "trials": rows,
+        "complete": len(rows) >= config.trials,
     }
-    write_json_atomic(out / "eval_report.json", report)
+    # Only a finished evaluation has a report; an interrupted one leaves its partial table
+    # beside its results, and --resume finishes it.
+    write_json_atomic(out / ("eval_report.json" if report["complete"] else PARTIAL_REPORT),
+                      report)
     return report
 
 
 RESULTS_DIR = "results"
 REQUEST_FILE = "eval_request.json"
+PARTIAL_REPORT = "eval_report.partial.json"
 
 
 def _check_resume(config: EvalConfig, request: dict[str, Any]) -> int:

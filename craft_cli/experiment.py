@@ -23,7 +23,7 @@ import yaml
 
 from craft_ros.atomic import write_json_atomic, write_text_atomic
 from craft_ros.catalog import CATALOG, resolve_objects
-from craft_ros.errors import ConfigError
+from craft_ros.errors import ConfigError, CraftError
 from craft_ros.evaluation import (
     fit_log_mixture,
     mcnemar_exact,
@@ -32,6 +32,11 @@ from craft_ros.evaluation import (
 )
 from craft_ros.experiment import Arm, ArmKind, StudyDesign
 from craft_ros.types import EpisodeKind, Split
+
+
+class ExperimentError(CraftError):
+    """The experiment stopped (interrupted, or a step could not finish); rerun resumes it."""
+
 
 SRP_SEED_BASE = 500_000  # SRP-only scenes: far from full-stage (0..) and evaluation (100_000..)
 OBJECT_SEED_STRIDE = 10_000  # each object's scenes from its own seed range
@@ -174,6 +179,9 @@ def run_experiment(config: ExperimentConfig, out: Path,
                                   seed=object_seed(config, task, kind), objects=(task,),
                                   workers=config.workers, resume=d.exists(),
                                   grasps=GraspSelection(config.grasps)), echo=echo)
+            if not _collected(d, n):
+                raise ExperimentError(f"collection into {d} stopped before {n} episodes; "
+                                      f"rerun the experiment to resume it")
             timings[f"collect_{kind.value}_{task}"] = time.monotonic() - t0
     store = out / "episode_steps"  # one detector pass per bag, shared by every arm
     trained: set[str] = set()
@@ -214,11 +222,15 @@ def run_experiment(config: ExperimentConfig, out: Path,
                     continue
                 _log(echo, f"{arm.key} seed {seed}: evaluating {trials} {split.value} trials")
                 t0 = time.monotonic()
-                evaluate(EvalConfig(run=run_dir, split=split, init=config.eval_init,
-                                    trials=trials, out=eval_dir, seed=config.seed,
-                                    objects=arm.eval_objects, workers=config.workers,
-                                    max_trial_s=config.max_trial_s, bags=config.bags,
-                                    resume=eval_dir.exists()), echo=echo)
+                report = evaluate(EvalConfig(
+                    run=run_dir, split=split, init=config.eval_init, trials=trials,
+                    out=eval_dir, seed=config.seed, objects=arm.eval_objects,
+                    workers=config.workers, max_trial_s=config.max_trial_s, bags=config.bags,
+                    resume=eval_dir.exists()), echo=echo)
+                if not report["complete"]:
+                    raise ExperimentError(f"evaluation in {eval_dir} stopped after "
+                                          f"{len(report['trials'])}/{trials} trials; rerun "
+                                          f"the experiment to resume it")
                 timings[f"eval_{arm.key}_seed{seed}_{split.value}"] = time.monotonic() - t0
         trained.add(train_key)
     results = summarize_study(config, arms, out)

@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Evaluate and print the table."""
-    from craft_cli.evaluate import EvalConfig, evaluate, format_report
+    from craft_cli.evaluate import PARTIAL_REPORT, EvalConfig, evaluate, format_report
 
     out = args.out or (args.run / f"eval_{args.split}_{args.init}")
     config = EvalConfig(run=args.run, split=Split(args.split), init=args.init,
@@ -39,5 +39,9 @@ def run(args: argparse.Namespace) -> int:
                         bags=args.bags, resume=args.resume)
     report = evaluate(config)
     print(format_report(report))
+    if not report["complete"]:
+        print(f"interrupted after {len(report['trials'])}/{config.trials} trials; "
+              f"rerun with --resume to finish (partial report: {out / PARTIAL_REPORT})")
+        return 1
     print(f"report: {out / 'eval_report.json'}")
     return 0 if all(v == "CLEAN" for v in report["worker_exits"].values()) else 1
