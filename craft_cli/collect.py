@@ -100,8 +100,11 @@ def worker_graph(config: CollectConfig, w: int, episodes: int,
     if config.objects:
         pool = {o.name for o in objects_in(ObjectSet.SEEN)} | set(config.objects)
         sim |= {"targets": list(config.objects), "objects": sorted(pool)}
-    return desc.with_overrides("sim", **sim).with_overrides(
+    desc = desc.with_overrides("sim", **sim).with_overrides(
         "recorder", compression=config.compression.value)
+    if config.mode is EpisodeKind.SRP:  # SRP approaches drawn as the full-stage g_app is
+        desc = desc.with_overrides("approach_sampler", grasp_selection=config.grasps.value)
+    return desc
 
 
 @dataclass(frozen=True)

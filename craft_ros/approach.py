@@ -26,6 +26,7 @@ from craft_ros.collision import CollisionChecker, PlanningScene
 from craft_ros.errors import CraftError
 from craft_ros.geometry import Pose, matrix_to_quat
 from craft_ros.grasp_planning import (
+    GraspSelection,
     OffsetRanges,
     grasp_approaches,
     grasp_contacts,
@@ -172,6 +173,7 @@ def sample_label_approach(
     yaw_tries: int = 3,
     margin: float = 0.01,
     clear_pad: float = 0.015,
+    selection: GraspSelection = GraspSelection.ANY,
 ) -> ApproachPose:
     """g_app of a label of `target` detected at `position` (its centre; no orientation).
 
@@ -179,7 +181,8 @@ def sample_label_approach(
     any yaw (plus `clear_pad`) are dropped; then for up to `yaw_tries` yaws drawn from rng: the
     object at rest there (resting_pose), its box added to the scene, and grasp_approaches'
     first candidate: IK at g with the hand and fingers allowed to touch the target, at g_app
-    free (`margin`); dT from `ranges` (default: the paper's, as in plan_grasp).
+    free (`margin`); dT from `ranges` (default: the paper's, as in plan_grasp); labels as
+    `selection` picks them (the full-stage demonstrations' selection, so g_app matches).
     ApproachError with the counts of why candidates failed otherwise.
     """
     if not labels:
@@ -197,7 +200,8 @@ def sample_label_approach(
                                          allowed=grasp_contacts(target))
         free_checker = CollisionChecker(with_target, margin=margin)
         found = next(grasp_approaches(labels, pose, grasp_checker, free_checker, q_seed, rng,
-                                      ranges or OffsetRanges(), counts=counts), None)
+                                      ranges or OffsetRanges(), counts=counts,
+                                      selection=selection), None)
         tries += sum(v for k, v in counts.items() if k.startswith("no IK"))
         if found is not None:
             return ApproachPose(found.approach, found.q_approach,

@@ -30,6 +30,7 @@ from craft_ros.approach import (
 from craft_ros.collision import CollisionChecker
 from craft_ros.errors import ConfigError, CraftError
 from craft_ros.grasp_cache import GraspCache
+from craft_ros.grasp_planning import GraspSelection
 from craft_ros.perception import DetectionReport
 from msgs_py import contract as c
 from nodes.arm import ArmInterface
@@ -60,6 +61,10 @@ class SamplerConfig:
     min_distance: float = param(0.05, "source around: nearest approach pose from the target "
                                 "centre (m)", lo=0.0, hi=0.10, live=True)
     margin: float = param(0.01, "collision margin of the approach pose (m)", lo=0.0, live=True)
+    grasp_selection: GraspSelection = param(
+        GraspSelection.ANY, "source labels: which labels g_app comes from, as in the full-stage "
+        "demonstrations it must match (any, or top_down: nearest the canonical grasp)",
+        live=True)
     detection_timeout_s: float = param(10.0, "wall seconds to wait for a detection", lo=0.0,
                                        live=True)
 
@@ -133,7 +138,8 @@ class ApproachSamplerNode(LoopNode):
                 raise ApproachError("the detection names no target object")
             return sample_label_approach(self.cache.labels_of(report.target), report.target,
                                          report.position, self.arm.current(), scene, rng,
-                                         margin=self.config.margin)
+                                         margin=self.config.margin,
+                                         selection=self.config.grasp_selection)
         checker = CollisionChecker(scene, margin=self.config.margin)
         params = ApproachParams(distance=(self.config.min_distance, self.config.max_distance))
         return sample_approach(report.position, self.arm.current(), checker, rng, params)

@@ -19,6 +19,7 @@ from craft_ros.catalog import get_object
 from craft_ros.collision import Box, CollisionChecker, PlanningScene
 from craft_ros.geometry import Pose
 from craft_ros.grasp_planning import (
+    GraspSelection,
     OffsetRanges,
     object_box,
     plan_grasp,
@@ -146,6 +147,32 @@ def test_label_approaches_follow_the_full_stage_g_app(can_labels):
     a, b = stats(srp), stats(full)
     assert np.all(np.abs(a - b) <= (0.03, 0.03, 0.15)), (a, b)
     assert a[0] > 0.05  # not the old 10 cm ball: up to 15 cm back from the grasp
+
+
+
+def test_top_down_label_approaches_match_top_down_demonstrations(can_labels):
+    """With the full-stage demos' selection (top_down), SRP's g_app is drawn like theirs: the
+    approach axis as tilted as plan_grasp's top-down g_app, never the side grasps that `any`
+    draws."""
+    def tilts(poses: list[Pose]) -> np.ndarray:
+        return np.degrees(np.arccos(np.clip([-p.matrix()[2, 2] for p in poses], -1.0, 1.0)))
+
+    scene = workspace_scene({})
+    srp, full, wide = [], [], []
+    for seed in range(12):
+        srp.append(sample_label_approach(can_labels, "yellow_can", CAN_AT, HOME_Q, scene,
+                                         np.random.default_rng(seed),
+                                         selection=GraspSelection.TOP_DOWN).pose)
+        wide.append(sample_label_approach(can_labels, "yellow_can", CAN_AT, HOME_Q, scene,
+                                          np.random.default_rng(seed)).pose)
+        rng = np.random.default_rng(100 + seed)
+        body = resting_pose("yellow_can", CAN_AT[0], CAN_AT[1], float(rng.uniform(-3.14, 3.14)))
+        full.append(plan_grasp(can_labels, "yellow_can", {"yellow_can": body}, HOME_Q, rng,
+                               selection=GraspSelection.TOP_DOWN).approach)
+    t_srp, t_full, t_wide = tilts(srp), tilts(full), tilts(wide)
+    assert t_srp.max() <= t_full.max() + 10.0, (t_srp, t_full)
+    assert abs(t_srp.mean() - t_full.mean()) < 12.0, (t_srp, t_full)
+    assert t_wide.max() > t_srp.max() + 10.0  # what `any` draws: far from the demos'
 
 
 def test_same_seed_same_label_approach(can_labels):
