@@ -26,8 +26,9 @@ from craft_ros.bags.writer import Compression
 from craft_ros.catalog import ObjectSet, objects_in, resolve_objects
 from craft_ros.episode import BagStatus
 from craft_ros.errors import ConfigError, CraftError
+from craft_ros.grasp_cache import CacheStatus, GraspCache
 from craft_ros.grasp_planning import Approach, GraspSelection
-from craft_ros.grasps import AnnotationParams, CacheStatus, GraspCache
+from craft_ros.grasps import AnnotationParams
 from craft_ros.types import EpisodeKind, Split
 from launch_py.description import LaunchDescription
 from launch_py.graphs import collect_full_graph, collect_srp_graph

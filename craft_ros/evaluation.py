@@ -4,17 +4,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
 from numpy.typing import NDArray
 
+from craft_ros.geometry import Pose, Vec3
 from craft_ros.workspace import TRAY
 
 FloatArray = NDArray[np.float64]
 LIFT_M = 0.05
 NEAR_M = 0.10
+RELEASED_WIDTH_M = 0.06  # fingertips open wider than this: the gripper let go
+RELEASE_HOLD_NS = 500_000_000  # placed and released this long (sim time): the trial is over
 
 
 class Outcome(StrEnum):
@@ -37,11 +40,59 @@ class TrialTrace:
     objects: Mapping[str, FloatArray]  # name -> (T, 3) positions
 
 
+def placement_score(position: Vec3) -> float:
+    """The paper's score of a target that was lifted: 1 if it ended in the box, 0.5 if it was
+    dropped elsewhere."""
+    return 1.0 if TRAY.contains(*position) else 0.5
+
+
+@dataclass
+class TraceRecorder:
+    """Collects a trial's ground-truth samples into a TrialTrace."""
+
+    target: str
+    ee: list[Vec3] = field(default_factory=list)
+    gripper: list[float] = field(default_factory=list)
+    objects: dict[str, list[Vec3]] = field(default_factory=dict)
+
+    @staticmethod
+    def of(target: str, names: Sequence[str]) -> TraceRecorder:
+        """An empty trace of the objects named (those present when the trial starts)."""
+        return TraceRecorder(target, objects={n: [] for n in names})
+
+    def add(self, ee: Vec3, gripper: float, poses: Mapping[str, Pose]) -> None:
+        """One sample: the TCP position, the fingertip opening, every object's pose."""
+        self.ee.append(ee)
+        self.gripper.append(gripper)
+        for n, track in self.objects.items():
+            track.append(poses[n].position)
+
+    def trace(self) -> TrialTrace:
+        """The samples as arrays."""
+        return TrialTrace(self.target, np.array(self.ee), np.array(self.gripper),
+                          {n: np.array(p) for n, p in self.objects.items()})
+
+
+@dataclass
+class ReleaseWatch:
+    """Ends a trial early: the target in the box with the gripper open for RELEASE_HOLD_NS."""
+
+    since_ns: int | None = None
+
+    def released(self, stamp_ns: int, target: Vec3, gripper: float) -> bool:
+        """Feed one sample (sim time, target position, opening); whether the trial is over."""
+        if TRAY.contains(*target) and gripper > RELEASED_WIDTH_M:
+            self.since_ns = self.since_ns or stamp_ns
+            return stamp_ns - self.since_ns > RELEASE_HOLD_NS
+        self.since_ns = None
+        return False
+
+
 def score_trial(trace: TrialTrace) -> tuple[float, Outcome, dict[str, float]]:
     """The paper's score (1 / 0.5 / 0), the outcome class, and the numbers behind it."""
     tgt = trace.objects[trace.target]
     lift = float(np.max(tgt[:, 2] - tgt[0, 2]))
-    x, y, z = (float(v) for v in tgt[-1])
+    final = (float(tgt[-1, 0]), float(tgt[-1, 1]), float(tgt[-1, 2]))
     closest = float(np.min(np.linalg.norm(trace.ee - tgt, axis=1)))
     closed = bool(np.any(trace.gripper < 0.07))
     path = float(np.sum(np.linalg.norm(np.diff(trace.ee, axis=0), axis=1)))
@@ -50,7 +101,7 @@ def score_trial(trace: TrialTrace) -> tuple[float, Outcome, dict[str, float]]:
                      for n, p in trace.objects.items() if n != trace.target), default=0.0)
     facts = {"lift_m": lift, "closest_m": closest, "path_m": path, "other_moved_m": disturbed}
     if lift >= LIFT_M:
-        return (1.0 if TRAY.contains(x, y, z) else 0.5), Outcome.SUCCESS, facts
+        return placement_score(final), Outcome.SUCCESS, facts
     if disturbed > LIFT_M:
         return 0.0, Outcome.WRONG_OBJECT, facts
     if closest > NEAR_M:

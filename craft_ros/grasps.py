@@ -511,17 +511,3 @@ def timed_annotation(compute: Callable[[], tuple[tuple[Grasp, ...], int]],
     grasps, points = compute()
     return AnnotationResult(grasps, params.candidates_for(points), points,
                             time.perf_counter() - t0)
-
-
-_MOVED = frozenset({"CACHE_VERSION", "CacheOutcome", "CacheStatus", "CorruptCacheError",
-                    "GraspCache", "label_key", "label_seed"})
-
-
-def __getattr__(name: str) -> Any:
-    """Transitional: the cache moved to craft_ros.grasp_cache; craft_cli/collect.py and
-    nodes/task_manager_node.py still import it from here until their rewrites land."""
-    if name in _MOVED:
-        from craft_ros import grasp_cache
-
-        return getattr(grasp_cache, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -83,3 +83,15 @@ class GraspStatus(Message):
     width: float = 0.0  # fingertip opening after closing (m)
     reason: str = ""
     lifted_at_ns: int = 0  # sim time the lift ended (the end of PIP)
+
+
+class RequestIds:
+    """Ids of one node's requests: <node>-1, <node>-2, ... (one sequence across its clients)."""
+
+    def __init__(self, prefix: str) -> None:
+        self.prefix = prefix
+        self._count = 0
+
+    def __call__(self) -> str:
+        self._count += 1
+        return f"{self.prefix}-{self._count}"

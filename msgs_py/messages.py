@@ -91,15 +91,6 @@ def pose_fields(msg: Any) -> tuple[tuple[float, float, float], tuple[float, floa
             (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w))
 
 
-def pose_of(msg: Any) -> Any:
-    """Transitional: use nodes.poses.pose_of. Kept (with a call-time import, so msgs_py
-    imports nothing of ours when loaded) until nodes/task_manager_node.py and
-    nodes/policy_node.py import it from there."""
-    from craft_ros.geometry import Pose
-
-    return Pose(*pose_fields(msg))
-
-
 def joint_state(names: tuple[str, ...], q: list[float], dq: list[float], effort: list[float],
                 ns: int) -> JointState:
     """sensor_msgs/JointState."""

@@ -230,6 +230,9 @@ class LoopNode(Node):
         super().__init__(name)
         self.executor_ = SingleThreadedExecutor()
         self.executor_.add_node(self)
+        # Checked before every test of a wait's condition; one raises to stop every wait
+        # (a recorder that failed mid-episode, say: see nodes/recorder_client.py).
+        self.wait_guards: list[Callable[[], None]] = []
 
     def now_ns(self) -> int:
         """Node time: sim time when use_sim_time is set."""
@@ -239,12 +242,17 @@ class LoopNode(Node):
                    what: str = "condition") -> None:
         """Spin until done() holds; NodeTimeoutError after timeout_s wall seconds."""
         end = time.monotonic() + timeout_s
-        while not done():
+        while not self._holds(done):
             if not self.context.ok():
                 raise ExternalShutdownException()
             if time.monotonic() > end:
                 raise NodeTimeoutError(f"timed out after {timeout_s:.0f} s waiting for {what}")
             self.executor_.spin_once(timeout_sec=0.01)
+
+    def _holds(self, done: Callable[[], bool]) -> bool:
+        for guard in self.wait_guards:
+            guard()
+        return done()
 
     def call(self, client: Any, request: Any, timeout_s: float = 30.0) -> Any:
         """Call a service, waiting for it to exist and answer."""

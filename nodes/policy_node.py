@@ -38,9 +38,10 @@ from craft_ros.observation import TargetTracker, state_observation
 from craft_ros.trajectory import JointTrajectory
 from msgs_py import contract as c
 from msgs_py.contract import GRIPPER_CLOSED_WIDTH, GRIPPER_OPEN_WIDTH
-from msgs_py.messages import image_array, pose_of, to_time
+from msgs_py.messages import image_array, to_time
 from nodes.arm import trajectory_msg
 from nodes.common import LoopNode, declare_config, main_for, publisher, subscription
+from nodes.poses import pose_of
 
 
 def rotvec_matrix(r: np.ndarray) -> np.ndarray:

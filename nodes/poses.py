@@ -5,9 +5,12 @@ from __future__ import annotations
 from typing import Any
 
 from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
 
 from craft_ros.geometry import Pose
+from msgs_py.contract import Topic
 from msgs_py.messages import header, pose_fields
+from nodes.common import subscription
 
 
 def pose_stamped(pose: Pose, ns: int, frame_id: str) -> PoseStamped:
@@ -22,3 +25,14 @@ def pose_stamped(pose: Pose, ns: int, frame_id: str) -> PoseStamped:
 def pose_of(msg: Any) -> Pose:
     """Pose of a geometry_msgs/Pose or PoseStamped."""
     return Pose(*pose_fields(msg))
+
+
+class LatestPose:
+    """The latest pose on a PoseStamped contract topic (the measured TCP on /ee_pose, say)."""
+
+    def __init__(self, node: Node, topic: Topic) -> None:
+        self.pose: Pose | None = None
+        subscription(node, topic, self._on_pose)
+
+    def _on_pose(self, msg: Any) -> None:
+        self.pose = pose_of(msg)

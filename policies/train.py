@@ -25,8 +25,8 @@ from numpy.typing import NDArray
 from torch.nn import functional
 from torch.utils.data import DataLoader, RandomSampler, Sampler, Subset, WeightedRandomSampler
 
+from craft_ros.atomic import dump_json, write_text_atomic
 from craft_ros.mixing.cache import CacheConfig, open_cache
-from craft_ros.mixing.manifest import dump_json, write_text_atomic
 from craft_ros.types import Stage
 from policies.dataset import MixDataset, stage_sample_weights
 from policies.model import CONTINUOUS, BCPolicy, PolicyConfig, PolicyError, parameter_count

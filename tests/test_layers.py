@@ -17,9 +17,7 @@ ALLOWED = {
     "craft_cli": {"msgs_py", "craft_ros", "sim_bridge", "policies", "nodes", "launch_py"},
 }
 # Imports made at call time only, each with the reason it still exists.
-TRANSITIONAL = {
-    ("msgs_py/messages.py", "craft_ros"),  # pose_of until task_manager/policy nodes use nodes.poses
-}
+TRANSITIONAL: set[tuple[str, str]] = set()
 
 
 def imports_of(path: Path) -> list[tuple[str, bool]]:

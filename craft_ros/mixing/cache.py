@@ -25,10 +25,11 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from craft_ros.atomic import dump_json, write_text_atomic
 from craft_ros.errors import CraftError
 from craft_ros.mixing.actions import ACTION_DIM, ACTION_FIELDS, ActionConfig, action_labels
 from craft_ros.mixing.episodes import STAGE_CODES, EpisodeLoadError, load_trajectory
-from craft_ros.mixing.manifest import dump_json, read_manifest, sha256_file, write_text_atomic
+from craft_ros.mixing.manifest import read_manifest, sha256_file
 from craft_ros.types import Stage
 from msgs_py.contract import JOINT_NAMES
 

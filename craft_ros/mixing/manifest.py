@@ -7,11 +7,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from craft_ros.atomic import dump_json, write_text_atomic
 from craft_ros.errors import CraftError
 
-__all__ = ["dump_json", "write_text_atomic"]  # for craft_ros.mixing.cache until it imports
-# them from craft_ros.atomic, their home
 MANIFEST = "manifest.json"
 FORMAT = "craft-mix/1"
 

@@ -1,0 +1,116 @@
+"""The evaluation trial: reset, optionally bring the end effector near the target, announce,
+let the policy act until it placed the target or the time limit, score from ground truth."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from craft_ros.approach import ApproachError, ApproachParams, sample_approach
+from craft_ros.collision import CollisionChecker
+from craft_ros.episode import EpisodeSummary, episode_id
+from craft_ros.evaluation import ReleaseWatch, TraceRecorder, score_trial
+from craft_ros.grasp_planning import workspace_scene
+from craft_ros.instructions import instruction_for
+from craft_ros.motion import MotionKind
+from craft_ros.task import (
+    EVAL_STREAM,
+    EpisodeFailedError,
+    EvaluatorConfig,
+    Init,
+    Move,
+    Timings,
+    stream_rng,
+)
+from craft_ros.types import EpisodeKind
+from nodes.arm import ArmInterface
+from nodes.common import LoopNode
+from nodes.motion_client import MotionClient
+from nodes.poses import LatestPose
+from nodes.recorder_client import RecorderClient
+from nodes.scene_sources import GroundTruthScene
+from nodes.sim_client import SimClient
+
+NEAR_PARAMS = ApproachParams(distance=(0.08, 0.15),
+                             elevation=(math.radians(40), math.radians(85)))
+
+
+class EvalFlow:
+    """Closed-loop trials refereed from ground truth (simulation only)."""
+
+    def __init__(self, node: LoopNode, cfg: EvaluatorConfig, *, arm: ArmInterface,
+                 sim: SimClient, recorder: RecorderClient, motion: MotionClient,
+                 truth: GroundTruthScene, ee: LatestPose) -> None:
+        self.node, self.cfg, self.arm, self.sim = node, cfg, arm, sim
+        self.recorder, self.motion, self.truth, self.ee = recorder, motion, truth, ee
+
+    def trial(self, seed: int) -> None:
+        """One closed-loop trial, scored from ground truth."""
+        cfg, arm, truth = self.cfg, self.arm, self.truth
+        rng = stream_rng(seed, cfg.split, EVAL_STREAM)
+        reset = self.sim.reset(seed, cfg.split)
+        self.sim.wait_settled(reset.settled_ns(cfg.settle_s))
+        target = reset.target
+        init = self.bring_near(target, rng) if cfg.init is Init.NEAR else cfg.init.value
+        summary = EpisodeSummary(episode_id(cfg.episode_prefix, cfg.split, seed),
+                                 EpisodeKind.EVAL, seed, cfg.split, target,
+                                 instruction_for(target, rng),
+                                 info={"init": init, "policy": cfg.policy})
+        arm.hand_off()
+        wall0 = time.perf_counter()
+        self.recorder.begin(summary)
+        arm.resume()  # the policy takes over from here
+        trace = TraceRecorder.of(target, list(truth.object_poses()))
+        watch = ReleaseWatch()
+        start_ns = self.node.now_ns()
+        end = start_ns + int(cfg.max_trial_s * 1e9)
+        last = 0
+        while self.node.now_ns() < end:
+            self.sim.wait_settled(last)  # the next ground-truth sample
+            last = truth.stamp_ns
+            poses = truth.object_poses()
+            ee = self.ee.pose
+            if arm.q is None or ee is None:
+                continue
+            trace.add(ee.position, arm.width, poses)
+            if watch.released(last, poses[target].position, arm.width):
+                break  # placed and released: the trial is over
+        score, outcome, facts = score_trial(trace.trace())
+        info = {"outcome": outcome.value, **{k: round(v, 4) for k, v in facts.items()},
+                "trial_wall_s": round(time.perf_counter() - wall0, 3),
+                "trial_sim_s": round((self.node.now_ns() - start_ns) / 1e9, 3)}
+        self.recorder.end(summary, outcome.value == "success", score, **info)
+        if cfg.results:
+            row = {**summary.to_dict(), "success": outcome.value == "success", "score": score,
+                   "info": {**summary.info, **info}}
+            append_line(Path(cfg.results), json.dumps(row, sort_keys=True))
+        self.node.get_logger().info(f"{summary.episode_id}: {target} -> {outcome.value}, "
+                                    f"score {score}")
+
+    def bring_near(self, target: str, rng: np.random.Generator) -> str:
+        """Move the end effector within 0.15 m of the target before the trial; the init it
+        got."""
+        poses = self.truth.object_poses()
+        checker = CollisionChecker(workspace_scene(poses), margin=0.01)
+        try:
+            ap = sample_approach(poses[target].position, self.arm.current(), checker, rng,
+                                 NEAR_PARAMS)
+            self.motion.move(Move(MotionKind.FREE, ap.pose, ap.q), Timings())
+        except (ApproachError, EpisodeFailedError) as e:
+            self.node.get_logger().warning(
+                f"near init failed ({e}); starting from the random pose")
+            return "random (near failed)"
+        return "near"
+
+
+def append_line(path: Path, line: str) -> None:
+    """Append one line durably (a trial's result survives a crash of the graph)."""
+    with open(path, "a") as f:
+        f.write(line + "\n")
+        f.flush()
+        os.fsync(f.fileno())

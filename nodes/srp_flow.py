@@ -1,0 +1,89 @@
+"""The SRP-only episode from perception: detect, sample an approach pose, reach it.
+
+Only the target's name comes from the reset (an operator would say it); its position comes
+from the detector, the obstacles from depth. No ground truth is read.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from craft_ros.episode import EpisodeSummary
+from craft_ros.instructions import instruction_for
+from craft_ros.motion import MotionKind
+from craft_ros.task import (
+    INSTRUCTION_STREAM,
+    Counts,
+    EpisodeFailedError,
+    EpisodeIds,
+    Move,
+    TaskManagerConfig,
+    Timings,
+    reach_error,
+    reached,
+    stream_rng,
+)
+from craft_ros.types import EpisodeKind
+from nodes.approach_client import ApproachClient
+from nodes.arm import ArmInterface
+from nodes.common import LoopNode
+from nodes.motion_client import MotionClient
+from nodes.poses import LatestPose
+from nodes.recorder_client import RecorderClient
+from nodes.sim_client import SimClient
+
+
+class SrpFlow:
+    """SRP-only episodes: success is reaching the sampled approach pose within tolerance."""
+
+    def __init__(self, node: LoopNode, cfg: TaskManagerConfig, *, arm: ArmInterface,
+                 sim: SimClient, recorder: RecorderClient, motion: MotionClient,
+                 approaches: ApproachClient, ee: LatestPose, ids: EpisodeIds,
+                 counts: Counts) -> None:
+        self.node, self.cfg, self.arm, self.sim = node, cfg, arm, sim
+        self.recorder, self.motion, self.approaches, self.ee = recorder, motion, approaches, ee
+        self.ids, self.counts = ids, counts
+
+    def run_scene(self, seed: int) -> bool:
+        """One episode; True once it is recorded."""
+        cfg, recorder = self.cfg, self.recorder
+        reset = self.sim.reset(seed, cfg.split)
+        settled = reset.settled_ns(cfg.settle_s)
+        target = reset.target
+        summary = EpisodeSummary(self.ids(seed), EpisodeKind.SRP, seed, cfg.split, target,
+                                 instruction_for(target, stream_rng(seed, cfg.split,
+                                                                    INSTRUCTION_STREAM)),
+                                 info={"approach": "sampled"})
+        recorder.begin(summary)  # publishes the instruction the detector needs
+        self.sim.wait_settled(settled)
+        timings = Timings()
+        t0 = time.perf_counter()
+        result = self.approaches.sample(settled, seed)
+        timings.planning_s += time.perf_counter() - t0
+        if not result.ok or result.pose is None:
+            self.counts.discarded += 1
+            recorder.end(summary, None, None, discarded=result.reason)
+            self.node.get_logger().warning(f"{summary.episode_id}: {result.reason}; discarded")
+            return False
+        pose = result.pose
+        try:
+            self.motion.move(Move(MotionKind.FREE, pose, result.q), timings)
+        except EpisodeFailedError as e:
+            self.counts.discarded += 1
+            recorder.end(summary, None, None, discarded=str(e), planning_s=timings.planning_s)
+            return False
+        self.arm.resume()
+        self.arm.wait_sim(0.1)
+        pos_err, ang_err = reach_error(pose, self.ee.pose)
+        success = reached(pos_err, ang_err, cfg.reach_tolerance_m, cfg.reach_tolerance_deg)
+        timings.phases["approach"] = time.perf_counter() - t0
+        self.counts.recorded(success)
+        recorder.end(summary, success, None, reach_error_m=round(pos_err, 5),
+                     reach_error_deg=round(math.degrees(ang_err), 3),
+                     target_estimate=list(result.target), approach_distance=result.distance,
+                     **timings.info())
+        self.node.get_logger().info(
+            f"{summary.episode_id}: reached the approach pose within "
+            f"{pos_err * 100:.2f} cm / {math.degrees(ang_err):.2f} deg")
+        return True
