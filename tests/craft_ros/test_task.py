@@ -1,0 +1,184 @@
+"""The task side's decisions without ROS: seeds, ids, moves, success and the referee's rules."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from craft_ros.errors import ConfigError, SceneError
+from craft_ros.evaluation import (
+    RELEASE_HOLD_NS,
+    Outcome,
+    ReleaseWatch,
+    TraceRecorder,
+    placement_score,
+    score_trial,
+)
+from craft_ros.geometry import Pose
+from craft_ros.grasp_planning import Approach, GraspPlan
+from craft_ros.motion import MotionKind, MotionRequest, RequestIds
+from craft_ros.scene import SettledState
+from craft_ros.task import (
+    EVAL_STREAM,
+    INSTRUCTION_STREAM,
+    PLAN_STREAM,
+    Counts,
+    EpisodeIds,
+    Move,
+    SceneReset,
+    TaskManagerConfig,
+    Timings,
+    approach_moves,
+    lift_success,
+    reach_error,
+    reached,
+    scene_seeds,
+    stream_rng,
+    transfer_moves,
+)
+from craft_ros.types import EpisodeKind, Split
+from craft_ros.workspace import TRAY
+
+Q = tuple(float(i) / 10 for i in range(7))
+IN_TRAY = (TRAY.centre[0], TRAY.centre[1], 0.02)
+OFF_TRAY = (0.5, 0.2, 0.02)
+
+
+def plan() -> GraspPlan:
+    def at(x: float) -> Pose:
+        return Pose((x, 0.0, 0.1))
+
+    return GraspPlan("red_cube", 3, grasp=at(0.1), offset=at(0.0), approach=at(0.2),
+                     standoff=at(0.3), lift=at(0.4), above_tray=at(0.5), release=at(0.6),
+                     q_grasp=Q, q_approach=tuple(v + 1 for v in Q),
+                     q_standoff=tuple(v + 2 for v in Q), width=0.04)
+
+
+def test_seeds_stride_skip_done_and_stop_at_the_scene_limit() -> None:
+    assert list(scene_seeds(5, 2, 2, frozenset(), 2)) == [5, 7, 9, 11]
+    # (2 episodes + 1 done) * 2 scenes = 6 seeds looked at, the done one skipped
+    assert list(scene_seeds(0, 1, 2, frozenset({1}), 2)) == [0, 2, 3, 4, 5]
+    assert list(scene_seeds(0, 1, 0, frozenset(), 4)) == []
+
+
+def test_each_draw_has_its_own_stream() -> None:
+    draws = {s: stream_rng(4, Split.TRAIN, s).random() for s in
+             (PLAN_STREAM, INSTRUCTION_STREAM, EVAL_STREAM)}
+    assert len(set(draws.values())) == 3
+    assert stream_rng(4, Split.TRAIN, PLAN_STREAM).random() == draws[PLAN_STREAM]
+    assert stream_rng(4, Split.TEST, PLAN_STREAM).random() != draws[PLAN_STREAM]
+
+
+def test_episode_ids_take_the_first_free_attempt_and_count_retries() -> None:
+    ids = EpisodeIds("ep", Split.TRAIN, ("ep_train_000001", "ep_train_000001.a1_r1"))
+    assert ids(0) == "ep_train_000000"
+    assert ids(0, 2) == "ep_train_000000_r2"
+    assert ids(1) == "ep_train_000001.a2"
+    assert ids.attempt_of(1) == 2
+
+
+def test_request_ids_are_one_sequence() -> None:
+    ids = RequestIds("task_manager")
+    assert [ids(), ids(), ids()] == ["task_manager-1", "task_manager-2", "task_manager-3"]
+
+
+def test_the_task_manager_refuses_evaluation_trials() -> None:
+    with pytest.raises(ConfigError, match="full or srp"):
+        TaskManagerConfig(kind=EpisodeKind.EVAL)
+    with pytest.raises(ConfigError, match="reach tolerances"):
+        TaskManagerConfig(reach_tolerance_deg=60)
+
+
+def test_scene_reset_parses_the_settled_state() -> None:
+    settled = SettledState({"red_cube": Pose((0.5, 0.0, 0.02))}, Q)
+    reset = SceneReset.from_dict({"target": "red_cube", "stamp_ns": 2_000_000_000,
+                                  "settled": settled.to_dict(), "objects": []})
+    assert (reset.target, reset.settled) == ("red_cube", settled)
+    assert reset.settled_ns(0.3) == 2_300_000_000
+    with pytest.raises(SceneError):
+        SceneReset.from_dict({"target": "x", "stamp_ns": 0, "settled": {"arm": []}})
+
+
+def test_approach_moves_follow_the_configured_approach() -> None:
+    p = plan()
+    relaxed = approach_moves(Approach.RELAXED_LINEAR, p)
+    assert relaxed == (Move(MotionKind.FREE, p.standoff, p.q_standoff),
+                       Move(MotionKind.LINEAR, p.approach))
+    assert approach_moves(Approach.RANDOM_DIRECTION, p) == (
+        Move(MotionKind.FREE, p.approach, p.q_approach),)
+    assert approach_moves(Approach.STRICT_LINEAR, p) == (Move(MotionKind.LINEAR, p.approach),)
+
+
+def test_moves_become_the_requests_the_planner_reads() -> None:
+    p = plan()
+    free, line = approach_moves(Approach.RELAXED_LINEAR, p)
+    assert free.request("tm-1") == MotionRequest("tm-1", MotionKind.FREE, p.standoff,
+                                                 joint_goal=p.q_standoff)
+    assert line.request("tm-2") == MotionRequest("tm-2", MotionKind.LINEAR, p.approach)
+    above, release = transfer_moves(p, -0.001)  # a sagging reading counts as closed
+    assert above.request("tm-3") == MotionRequest("tm-3", MotionKind.FREE, p.above_tray,
+                                                  attached="red_cube", gripper_width=0.0)
+    assert release.request("tm-4") == MotionRequest("tm-4", MotionKind.LINEAR, p.release,
+                                                    attached="red_cube", gripper_width=0.0)
+    back = MotionRequest.from_json(above.request("tm-3").to_json())
+    assert back.gripper_width == 0.0
+
+
+def test_success_needs_a_held_lift_of_five_centimetres() -> None:
+    assert lift_success(True, 0.05)
+    assert not lift_success(True, 0.049)
+    assert not lift_success(False, 0.2)
+
+
+def test_reach_error_and_tolerances() -> None:
+    goal = Pose((0.5, 0.0, 0.3))
+    turned = Pose((0.505, 0.0, 0.3), (0.0, 0.0, math.sin(math.radians(2)), math.cos(
+        math.radians(2))))  # 4 degrees about z
+    pos, ang = reach_error(goal, turned)
+    assert pos == pytest.approx(0.005)
+    assert math.degrees(ang) == pytest.approx(4.0)
+    assert reached(pos, ang, 0.01, 5.0)
+    assert not reached(pos, ang, 0.01, 3.0)
+    assert reach_error(goal, None) == (math.inf, math.inf)
+    assert not reached(*reach_error(goal, None), 0.01, 5.0)
+
+
+def test_counts_and_timings_report_what_the_end_event_carries() -> None:
+    counts = Counts()
+    counts.recorded(True)
+    counts.recorded(False)
+    counts.discarded += 1
+    assert str(counts) == "2 episodes, 1 succeeded, 1 discarded, 0 without a grasp"
+    t = Timings(planning_s=0.123456, phases={"approach": 1.23456})
+    assert t.info() == {"planning_s": 0.1235, "wall_s": {"approach": 1.235}}
+
+
+def test_placement_score_is_the_papers() -> None:
+    assert placement_score(IN_TRAY) == 1.0
+    assert placement_score(OFF_TRAY) == 0.5
+
+
+def test_release_watch_ends_a_trial_only_after_a_held_release_in_the_box() -> None:
+    watch = ReleaseWatch()
+    assert not watch.released(1_000, IN_TRAY, 0.08)
+    assert not watch.released(1_000 + RELEASE_HOLD_NS, IN_TRAY, 0.08)  # not longer yet
+    assert not watch.released(2_000 + RELEASE_HOLD_NS, IN_TRAY, 0.03)  # closed again: reset
+    assert not watch.released(3_000 + RELEASE_HOLD_NS, IN_TRAY, 0.08)
+    assert watch.released(4_000 + 2 * RELEASE_HOLD_NS, IN_TRAY, 0.08)
+    assert not ReleaseWatch().released(10**12, OFF_TRAY, 0.08)
+
+
+def test_a_recorded_trace_scores_a_lift_into_the_box() -> None:
+    rec = TraceRecorder.of("red_cube", ["red_cube", "blue_cube"])
+    path = np.linspace((0.5, 0.0, 0.02), (*IN_TRAY[:2], 0.12), 20)
+    for i, p in enumerate(path):
+        target = (float(p[0]), float(p[1]), float(p[2]) if i < 19 else 0.02)
+        rec.add(target, 0.04, {"red_cube": Pose(target), "blue_cube": Pose((0.4, 0.1, 0.02))})
+    trace = rec.trace()
+    assert trace.ee.shape == (20, 3)
+    assert trace.objects["blue_cube"].shape == (20, 3)
+    score, outcome, facts = score_trial(trace)
+    assert (score, outcome) == (1.0, Outcome.SUCCESS)
+    assert facts["lift_m"] >= 0.05
