@@ -28,13 +28,9 @@ from craft_ros.task import (
     stream_rng,
 )
 from craft_ros.types import EpisodeKind
-from nodes.arm import ArmInterface
-from nodes.common import LoopNode
-from nodes.motion_client import MotionClient
 from nodes.poses import LatestPose
-from nodes.recorder_client import RecorderClient
 from nodes.scene_sources import GroundTruthScene
-from nodes.sim_client import SimClient
+from nodes.task_side import TaskSide
 
 NEAR_PARAMS = ApproachParams(distance=(0.08, 0.15),
                              elevation=(math.radians(40), math.radians(85)))
@@ -43,11 +39,11 @@ NEAR_PARAMS = ApproachParams(distance=(0.08, 0.15),
 class EvalFlow:
     """Closed-loop trials refereed from ground truth (simulation only)."""
 
-    def __init__(self, node: LoopNode, cfg: EvaluatorConfig, *, arm: ArmInterface,
-                 sim: SimClient, recorder: RecorderClient, motion: MotionClient,
-                 truth: GroundTruthScene, ee: LatestPose) -> None:
-        self.node, self.cfg, self.arm, self.sim = node, cfg, arm, sim
-        self.recorder, self.motion, self.truth, self.ee = recorder, motion, truth, ee
+    def __init__(self, side: TaskSide, cfg: EvaluatorConfig, truth: GroundTruthScene,
+                 ee: LatestPose) -> None:
+        self.node, self.arm, self.sim = side.node, side.arm, side.sim
+        self.recorder, self.motion = side.recorder, side.motion
+        self.cfg, self.truth, self.ee = cfg, truth, ee
 
     def trial(self, seed: int) -> None:
         """One closed-loop trial, scored from ground truth."""

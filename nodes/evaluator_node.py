@@ -14,18 +14,14 @@ from __future__ import annotations
 
 import sys
 
-from craft_ros.motion import RequestIds
 from craft_ros.task import EvaluatorConfig
 from craft_ros.types import Stage
 from msgs_py import contract as c
-from nodes.arm import ArmInterface
 from nodes.common import LoopNode, declare_config, main_for
 from nodes.eval_flow import EvalFlow
-from nodes.motion_client import MotionClient
 from nodes.poses import LatestPose
-from nodes.recorder_client import RecorderClient
 from nodes.scene_sources import GroundTruthScene
-from nodes.sim_client import SimClient
+from nodes.task_side import TaskSide
 
 
 class EvaluatorNode(LoopNode):
@@ -34,26 +30,22 @@ class EvaluatorNode(LoopNode):
     def __init__(self) -> None:
         super().__init__("evaluator")
         self.config = cfg = declare_config(self, EvaluatorConfig)
-        self.arm = ArmInterface(self)
         truth = GroundTruthScene(self)
-        self.recorder = RecorderClient(self, cfg.recorder_timeout_s, record=cfg.record)
-        self.flow = EvalFlow(self, cfg, arm=self.arm, sim=SimClient(self, self.arm, truth),
-                             recorder=self.recorder,
-                             motion=MotionClient(self, RequestIds(self.get_name())),
-                             truth=truth, ee=LatestPose(self, c.EE_POSE))
+        self.side = TaskSide.of(self, cfg.recorder_timeout_s, truth, record=cfg.record)
+        self.flow = EvalFlow(self.side, cfg, truth, LatestPose(self, c.EE_POSE))
 
     def run(self) -> None:
         """Every trial, then return (the process exits 0)."""
         cfg = self.config
 
         def connected() -> bool:
-            episode, instruction = self.recorder.listeners()
+            episode, instruction = self.side.recorder.listeners()
             return (episode >= cfg.episode_subscribers
                     and instruction >= cfg.instruction_subscribers)
 
-        self.arm.wait_ready(60.0)
+        self.side.arm.wait_ready(60.0)
         self.spin_until(connected, 60.0, "the policy graph to connect")
-        self.recorder.set_stage(Stage.IDLE)
+        self.side.recorder.set_stage(Stage.IDLE)
         for i in range(cfg.trials):
             if not self.context.ok():
                 return

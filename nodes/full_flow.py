@@ -32,25 +32,20 @@ from craft_ros.task import (
 )
 from craft_ros.types import Stage
 from msgs_py.contract import GRIPPER_OPEN_WIDTH
-from nodes.arm import ArmInterface, planning_start
-from nodes.common import LoopNode
+from nodes.arm import planning_start
 from nodes.grasp_client import GraspClient
-from nodes.motion_client import MotionClient
-from nodes.recorder_client import RecorderClient
 from nodes.scene_sources import GroundTruthScene
-from nodes.sim_client import SimClient
+from nodes.task_side import TaskSide
 
 
 class FullFlow:
     """Full-stage episodes from ground truth (simulation only)."""
 
-    def __init__(self, node: LoopNode, cfg: TaskManagerConfig, *, arm: ArmInterface,
-                 sim: SimClient, recorder: RecorderClient, motion: MotionClient,
-                 grasper: GraspClient, truth: GroundTruthScene, ids: EpisodeIds,
-                 counts: Counts) -> None:
-        self.node, self.cfg, self.arm, self.sim = node, cfg, arm, sim
-        self.recorder, self.motion, self.grasper, self.truth = recorder, motion, grasper, truth
-        self.ids, self.counts = ids, counts
+    def __init__(self, side: TaskSide, cfg: TaskManagerConfig, grasper: GraspClient,
+                 truth: GroundTruthScene, ids: EpisodeIds, counts: Counts) -> None:
+        self.node, self.arm, self.sim = side.node, side.arm, side.sim
+        self.recorder, self.motion = side.recorder, side.motion
+        self.cfg, self.grasper, self.truth, self.ids, self.counts = cfg, grasper, truth, ids, counts
         self.cache = GraspCache(cfg.grasp_cache)
 
     def run_scene(self, seed: int) -> bool:

@@ -6,30 +6,22 @@ from craft_ros.grasp_planning import GraspPlan
 from craft_ros.motion import GraspRequest, GraspStatus, MotionState, RequestIds
 from craft_ros.task import EpisodeFailedError
 from msgs_py import contract as c
-from nodes.common import LoopNode, message_subscription, publish_message, publisher
+from nodes.common import LoopNode
+from nodes.request_channel import RequestChannel
 
 
 class GraspClient:
     """Sends /craft/grasp/request and waits for the executor's status."""
 
     def __init__(self, node: LoopNode, ids: RequestIds, timeout_s: float = 180.0) -> None:
-        self.node = node
-        self.ids = ids
-        self.timeout_s = timeout_s
-        self.status: dict[str, GraspStatus] = {}
-        self._pub = publisher(node, c.GRASP_REQUEST)
-        message_subscription(node, c.GRASP_STATUS, GraspStatus, self._on_status)
-
-    def _on_status(self, status: GraspStatus) -> None:
-        self.status[status.request_id] = status
+        self.channel = RequestChannel(node, ids, c.GRASP_REQUEST, c.GRASP_STATUS, GraspStatus,
+                                      lambda s: s.request_id, timeout_s)
 
     def grasp(self, plan: GraspPlan) -> GraspStatus:
         """PIP: the executor takes it from g_app to the lift; EpisodeFailedError if it
         failed."""
-        rid = self.ids()
-        publish_message(self._pub, GraspRequest(rid, plan.grasp, plan.target))
-        self.node.spin_until(lambda: rid in self.status, self.timeout_s, f"grasp {rid}")
-        status = self.status[rid]
+        status = self.channel.ask(lambda rid: GraspRequest(rid, plan.grasp, plan.target),
+                                  "grasp")
         if status.state is MotionState.FAILED:
             raise EpisodeFailedError(f"grasp failed: {status.reason}")
         return status

@@ -26,29 +26,22 @@ from craft_ros.task import (
 )
 from craft_ros.types import EpisodeKind
 from nodes.approach_client import ApproachClient
-from nodes.arm import ArmInterface
-from nodes.common import LoopNode
-from nodes.motion_client import MotionClient
 from nodes.poses import LatestPose
-from nodes.recorder_client import RecorderClient
-from nodes.sim_client import SimClient
+from nodes.task_side import TaskSide
 
 
 class SrpFlow:
     """SRP-only episodes: success is reaching the sampled approach pose within tolerance."""
 
-    def __init__(self, node: LoopNode, cfg: TaskManagerConfig, *, arm: ArmInterface,
-                 sim: SimClient, recorder: RecorderClient, motion: MotionClient,
-                 approaches: ApproachClient, ee: LatestPose, ids: EpisodeIds,
-                 counts: Counts) -> None:
-        self.node, self.cfg, self.arm, self.sim = node, cfg, arm, sim
-        self.recorder, self.motion, self.approaches, self.ee = recorder, motion, approaches, ee
-        self.ids, self.counts = ids, counts
+    def __init__(self, side: TaskSide, cfg: TaskManagerConfig, approaches: ApproachClient,
+                 ee: LatestPose, ids: EpisodeIds, counts: Counts) -> None:
+        self.side, self.cfg = side, cfg
+        self.approaches, self.ee, self.ids, self.counts = approaches, ee, ids, counts
 
     def run_scene(self, seed: int) -> bool:
         """One episode; True once it is recorded."""
-        cfg, recorder = self.cfg, self.recorder
-        reset = self.sim.reset(seed, cfg.split)
+        cfg, side, recorder = self.cfg, self.side, self.side.recorder
+        reset = side.sim.reset(seed, cfg.split)
         settled = reset.settled_ns(cfg.settle_s)
         target = reset.target
         summary = EpisodeSummary(self.ids(seed), EpisodeKind.SRP, seed, cfg.split, target,
@@ -56,7 +49,7 @@ class SrpFlow:
                                                                     INSTRUCTION_STREAM)),
                                  info={"approach": "sampled"})
         recorder.begin(summary)  # publishes the instruction the detector needs
-        self.sim.wait_settled(settled)
+        side.sim.wait_settled(settled)
         timings = Timings()
         t0 = time.perf_counter()
         result = self.approaches.sample(settled, seed)
@@ -64,17 +57,17 @@ class SrpFlow:
         if not result.ok or result.pose is None:
             self.counts.discarded += 1
             recorder.end(summary, None, None, discarded=result.reason)
-            self.node.get_logger().warning(f"{summary.episode_id}: {result.reason}; discarded")
+            side.node.get_logger().warning(f"{summary.episode_id}: {result.reason}; discarded")
             return False
         pose = result.pose
         try:
-            self.motion.move(Move(MotionKind.FREE, pose, result.q), timings)
+            side.motion.move(Move(MotionKind.FREE, pose, result.q), timings)
         except EpisodeFailedError as e:
             self.counts.discarded += 1
             recorder.end(summary, None, None, discarded=str(e), planning_s=timings.planning_s)
             return False
-        self.arm.resume()
-        self.arm.wait_sim(0.1)
+        side.arm.resume()
+        side.arm.wait_sim(0.1)
         pos_err, ang_err = reach_error(pose, self.ee.pose)
         success = reached(pos_err, ang_err, cfg.reach_tolerance_m, cfg.reach_tolerance_deg)
         timings.phases["approach"] = time.perf_counter() - t0
@@ -83,7 +76,7 @@ class SrpFlow:
                      reach_error_deg=round(math.degrees(ang_err), 3),
                      target_estimate=list(result.target), approach_distance=result.distance,
                      **timings.info())
-        self.node.get_logger().info(
+        side.node.get_logger().info(
             f"{summary.episode_id}: reached the approach pose within "
             f"{pos_err * 100:.2f} cm / {math.degrees(ang_err):.2f} deg")
         return True

@@ -22,21 +22,17 @@ from __future__ import annotations
 
 import sys
 
-from craft_ros.motion import RequestIds
 from craft_ros.task import Counts, EpisodeIds, TaskManagerConfig, scene_seeds
 from craft_ros.types import EpisodeKind, Stage
 from msgs_py import contract as c
 from nodes.approach_client import ApproachClient
-from nodes.arm import ArmInterface
 from nodes.common import LoopNode, declare_config, main_for
 from nodes.full_flow import FullFlow
 from nodes.grasp_client import GraspClient
-from nodes.motion_client import MotionClient
 from nodes.poses import LatestPose
-from nodes.recorder_client import RecorderClient
 from nodes.scene_sources import GroundTruthScene
-from nodes.sim_client import SimClient
 from nodes.srp_flow import SrpFlow
+from nodes.task_side import TaskSide
 
 
 class TaskManagerNode(LoopNode):
@@ -45,35 +41,26 @@ class TaskManagerNode(LoopNode):
     def __init__(self) -> None:
         super().__init__("task_manager")
         self.config = cfg = declare_config(self, TaskManagerConfig)
-        self.arm = ArmInterface(self)
-        ids = RequestIds(self.get_name())
-        self.recorder = RecorderClient(self, cfg.recorder_timeout_s)
-        self.motion = MotionClient(self, ids)
-        # Both kinds listen to every task-side status topic; only full-stage episodes read
-        # ground truth (SRP episodes use perception alone).
-        grasper = GraspClient(self, ids)
-        approaches = ApproachClient(self, ids)
+        # Only full-stage episodes read ground truth (SRP episodes use perception alone); both
+        # kinds listen to every task-side status topic.
+        truth = GroundTruthScene(self) if cfg.kind is EpisodeKind.FULL else None
+        self.side = side = TaskSide.of(self, cfg.recorder_timeout_s, truth)
+        grasper = GraspClient(self, side.ids)
+        approaches = ApproachClient(self, side.ids)
         ee = LatestPose(self, c.EE_POSE)
         self.counts = Counts()
         episodes = EpisodeIds(cfg.episode_prefix, cfg.split, cfg.taken_ids)
         self.flow: FullFlow | SrpFlow
-        if cfg.kind is EpisodeKind.SRP:
-            self.sim = SimClient(self, self.arm)
-            self.flow = SrpFlow(self, cfg, arm=self.arm, sim=self.sim, recorder=self.recorder,
-                                motion=self.motion, approaches=approaches, ee=ee,
-                                ids=episodes, counts=self.counts)
+        if truth is None:
+            self.flow = SrpFlow(side, cfg, approaches, ee, episodes, self.counts)
         else:
-            truth = GroundTruthScene(self)
-            self.sim = SimClient(self, self.arm, truth)
-            self.flow = FullFlow(self, cfg, arm=self.arm, sim=self.sim, recorder=self.recorder,
-                                 motion=self.motion, grasper=grasper, truth=truth,
-                                 ids=episodes, counts=self.counts)
+            self.flow = FullFlow(side, cfg, grasper, truth, episodes, self.counts)
 
     def run(self) -> None:
         """Collect every episode, then return (the process exits 0)."""
         cfg = self.config
-        self.arm.wait_ready(60.0)
-        self.recorder.set_stage(Stage.IDLE)
+        self.side.arm.wait_ready(60.0)
+        self.side.recorder.set_stage(Stage.IDLE)
         recorded = 0
         for seed in scene_seeds(cfg.first_seed, cfg.seed_stride, cfg.episodes,
                                 frozenset(cfg.done_seeds), cfg.max_scenes_factor):
@@ -82,7 +69,7 @@ class TaskManagerNode(LoopNode):
             if not self.context.ok():
                 return
             recorded += int(self.flow.run_scene(seed))
-        self.arm.resume()
+        self.side.arm.resume()
         self.get_logger().info(f"done: {self.counts}")
 
 
