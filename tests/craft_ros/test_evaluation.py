@@ -8,16 +8,24 @@ import numpy as np
 import pytest
 
 from craft_ros.evaluation import (
+    RELEASE_HOLD_NS,
     Outcome,
+    ReleaseWatch,
+    TraceRecorder,
     TrialTrace,
     fit_log_mixture,
     mcnemar_exact,
     paired_outcomes,
+    placement_score,
     score_trial,
     summarize_trials,
     wilson_interval,
 )
+from craft_ros.geometry import Pose
 from craft_ros.workspace import TRAY
+
+IN_TRAY = (TRAY.centre[0], TRAY.centre[1], 0.02)
+OFF_TRAY = (0.5, 0.2, 0.02)
 
 
 def trace(target_path: list[tuple[float, float, float]], closes: bool = True) -> TrialTrace:
@@ -89,3 +97,32 @@ def test_the_mixture_law_fit_recovers_k_and_b():
         fit_log_mixture([0.5, 0.5], [0.1, 0.2])
     with pytest.raises(ValueError, match="two distinct"):
         fit_log_mixture([0.0, 1.0], [0.1, 0.2])
+
+
+def test_placement_score_is_the_papers() -> None:
+    assert placement_score(IN_TRAY) == 1.0
+    assert placement_score(OFF_TRAY) == 0.5
+
+
+def test_release_watch_ends_a_trial_only_after_a_held_release_in_the_box() -> None:
+    watch = ReleaseWatch()
+    assert not watch.released(1_000, IN_TRAY, 0.08)
+    assert not watch.released(1_000 + RELEASE_HOLD_NS, IN_TRAY, 0.08)  # not longer yet
+    assert not watch.released(2_000 + RELEASE_HOLD_NS, IN_TRAY, 0.03)  # closed again: reset
+    assert not watch.released(3_000 + RELEASE_HOLD_NS, IN_TRAY, 0.08)
+    assert watch.released(4_000 + 2 * RELEASE_HOLD_NS, IN_TRAY, 0.08)
+    assert not ReleaseWatch().released(10**12, OFF_TRAY, 0.08)
+
+
+def test_a_recorded_trace_scores_a_lift_into_the_box() -> None:
+    rec = TraceRecorder.of("red_cube", ["red_cube", "blue_cube"])
+    path = np.linspace((0.5, 0.0, 0.02), (*IN_TRAY[:2], 0.12), 20)
+    for i, p in enumerate(path):
+        target = (float(p[0]), float(p[1]), float(p[2]) if i < 19 else 0.02)
+        rec.add(target, 0.04, {"red_cube": Pose(target), "blue_cube": Pose((0.4, 0.1, 0.02))})
+    trace = rec.trace()
+    assert trace.ee.shape == (20, 3)
+    assert trace.objects["blue_cube"].shape == (20, 3)
+    score, outcome, facts = score_trial(trace)
+    assert (score, outcome) == (1.0, Outcome.SUCCESS)
+    assert facts["lift_m"] >= 0.05

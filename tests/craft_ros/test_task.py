@@ -1,21 +1,12 @@
-"""The task side's decisions without ROS: seeds, ids, moves, success and the referee's rules."""
+"""The task side's decisions without ROS: seeds, streams, ids, moves, success."""
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 
 from craft_ros.errors import ConfigError, SceneError
-from craft_ros.evaluation import (
-    RELEASE_HOLD_NS,
-    Outcome,
-    ReleaseWatch,
-    TraceRecorder,
-    placement_score,
-    score_trial,
-)
 from craft_ros.geometry import Pose
 from craft_ros.grasp_planning import Approach, GraspPlan
 from craft_ros.motion import MotionKind, MotionRequest, RequestIds
@@ -39,11 +30,8 @@ from craft_ros.task import (
     transfer_moves,
 )
 from craft_ros.types import EpisodeKind, Split
-from craft_ros.workspace import TRAY
 
 Q = tuple(float(i) / 10 for i in range(7))
-IN_TRAY = (TRAY.centre[0], TRAY.centre[1], 0.02)
-OFF_TRAY = (0.5, 0.2, 0.02)
 
 
 def plan() -> GraspPlan:
@@ -153,32 +141,3 @@ def test_counts_and_timings_report_what_the_end_event_carries() -> None:
     assert str(counts) == "2 episodes, 1 succeeded, 1 discarded, 0 without a grasp"
     t = Timings(planning_s=0.123456, phases={"approach": 1.23456})
     assert t.info() == {"planning_s": 0.1235, "wall_s": {"approach": 1.235}}
-
-
-def test_placement_score_is_the_papers() -> None:
-    assert placement_score(IN_TRAY) == 1.0
-    assert placement_score(OFF_TRAY) == 0.5
-
-
-def test_release_watch_ends_a_trial_only_after_a_held_release_in_the_box() -> None:
-    watch = ReleaseWatch()
-    assert not watch.released(1_000, IN_TRAY, 0.08)
-    assert not watch.released(1_000 + RELEASE_HOLD_NS, IN_TRAY, 0.08)  # not longer yet
-    assert not watch.released(2_000 + RELEASE_HOLD_NS, IN_TRAY, 0.03)  # closed again: reset
-    assert not watch.released(3_000 + RELEASE_HOLD_NS, IN_TRAY, 0.08)
-    assert watch.released(4_000 + 2 * RELEASE_HOLD_NS, IN_TRAY, 0.08)
-    assert not ReleaseWatch().released(10**12, OFF_TRAY, 0.08)
-
-
-def test_a_recorded_trace_scores_a_lift_into_the_box() -> None:
-    rec = TraceRecorder.of("red_cube", ["red_cube", "blue_cube"])
-    path = np.linspace((0.5, 0.0, 0.02), (*IN_TRAY[:2], 0.12), 20)
-    for i, p in enumerate(path):
-        target = (float(p[0]), float(p[1]), float(p[2]) if i < 19 else 0.02)
-        rec.add(target, 0.04, {"red_cube": Pose(target), "blue_cube": Pose((0.4, 0.1, 0.02))})
-    trace = rec.trace()
-    assert trace.ee.shape == (20, 3)
-    assert trace.objects["blue_cube"].shape == (20, 3)
-    score, outcome, facts = score_trial(trace)
-    assert (score, outcome) == (1.0, Outcome.SUCCESS)
-    assert facts["lift_m"] >= 0.05
