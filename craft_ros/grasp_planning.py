@@ -52,6 +52,7 @@ class GraspSelection(StrEnum):
 
 
 TOP_DOWN_MAX_TILT = math.radians(25.0)
+STANDOFF_M = 0.12  # the relaxed approach's stand-off, behind g_app along the approach axis
 
 
 def top_down_cost(poses: FloatArray) -> FloatArray:
@@ -243,7 +244,7 @@ def plan_grasp(
     ranges: OffsetRanges = OffsetRanges(),
     max_candidates: int = 150,
     max_approach_up: float = 0.2,
-    standoff: float = 0.12,
+    standoff: float = STANDOFF_M,
     lift: float = 0.15,
     selection: GraspSelection = GraspSelection.ANY,
 ) -> GraspPlan:

@@ -19,7 +19,7 @@ from craft_ros.episode import EpisodeSummary, episode_id, next_attempt
 from craft_ros.errors import ConfigError, CraftError
 from craft_ros.evaluation import LIFT_M
 from craft_ros.geometry import Pose
-from craft_ros.grasp_planning import Approach, GraspPlan, GraspSelection
+from craft_ros.grasp_planning import STANDOFF_M, Approach, GraspPlan, GraspSelection
 from craft_ros.motion import MotionKind, MotionRequest
 from craft_ros.scene import SettledState
 from craft_ros.types import EpisodeKind, Split
@@ -222,6 +222,16 @@ def approach_moves(approach: Approach, plan: GraspPlan) -> tuple[Move, ...]:
     if approach is Approach.RANDOM_DIRECTION:
         return (Move(MotionKind.FREE, plan.approach, plan.q_approach),)
     return (Move(MotionKind.LINEAR, plan.approach),)
+
+
+def srp_approach_moves(approach: Approach, pose: Pose, q: tuple[float, ...]
+                       ) -> tuple[Move, ...]:
+    """SRP-only: the moves to a sampled g_app (IK solution q), the path shaped as the
+    full-stage approach_moves shape it, so the last centimetres before g_app agree."""
+    if approach is Approach.RELAXED_LINEAR:
+        return (Move(MotionKind.FREE, pose * Pose((0.0, 0.0, -STANDOFF_M))),
+                Move(MotionKind.LINEAR, pose))
+    return (Move(MotionKind.FREE, pose, q),)
 
 
 def transfer_moves(plan: GraspPlan, held_width: float) -> tuple[Move, ...]:

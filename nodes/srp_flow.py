@@ -11,17 +11,16 @@ import time
 
 from craft_ros.episode import EpisodeSummary
 from craft_ros.instructions import instruction_for
-from craft_ros.motion import MotionKind
 from craft_ros.task import (
     INSTRUCTION_STREAM,
     Counts,
     EpisodeFailedError,
     EpisodeIds,
-    Move,
     TaskManagerConfig,
     Timings,
     reach_error,
     reached,
+    srp_approach_moves,
     stream_rng,
 )
 from craft_ros.types import EpisodeKind
@@ -61,7 +60,8 @@ class SrpFlow:
             return False
         pose = result.pose
         try:
-            side.motion.move(Move(MotionKind.FREE, pose, result.q), timings)
+            for move in srp_approach_moves(cfg.approach, pose, result.q):
+                side.motion.move(move, timings)
         except EpisodeFailedError as e:
             self.counts.discarded += 1
             recorder.end(summary, None, None, discarded=str(e), planning_s=timings.planning_s)

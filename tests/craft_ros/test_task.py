@@ -8,7 +8,7 @@ import pytest
 
 from craft_ros.errors import ConfigError, SceneError
 from craft_ros.geometry import Pose
-from craft_ros.grasp_planning import Approach, GraspPlan
+from craft_ros.grasp_planning import STANDOFF_M, Approach, GraspPlan
 from craft_ros.motion import MotionKind, MotionRequest, RequestIds
 from craft_ros.scene import SettledState
 from craft_ros.task import (
@@ -26,6 +26,7 @@ from craft_ros.task import (
     reach_error,
     reached,
     scene_seeds,
+    srp_approach_moves,
     stream_rng,
     transfer_moves,
 )
@@ -141,3 +142,16 @@ def test_counts_and_timings_report_what_the_end_event_carries() -> None:
     assert str(counts) == "2 episodes, 1 succeeded, 1 discarded, 0 without a grasp"
     t = Timings(planning_s=0.123456, phases={"approach": 1.23456})
     assert t.info() == {"planning_s": 0.1235, "wall_s": {"approach": 1.235}}
+
+
+def test_srp_approaches_are_shaped_like_the_full_stage_ones():
+    """Relaxed approach: free to the stand-off behind g_app, then straight in, as approach_moves
+    does for full-stage plans; random direction: one free move to g_app."""
+    g_app = Pose((0.5, 0.0, 0.15), (1.0, 0.0, 0.0, 0.0))  # pointing down
+    q = (0.0,) * 7
+    free, linear = srp_approach_moves(Approach.RELAXED_LINEAR, g_app, q)
+    assert (free.kind, linear.kind) == (MotionKind.FREE, MotionKind.LINEAR)
+    assert linear.target == g_app
+    assert free.target.position == pytest.approx((0.5, 0.0, 0.15 + STANDOFF_M))
+    (only,) = srp_approach_moves(Approach.RANDOM_DIRECTION, g_app, q)
+    assert (only.kind, only.target, only.joint_goal) == (MotionKind.FREE, g_app, q)
