@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from policies.train import BEST, LOSS_PNG, TRAIN_JSON, StderrProgress, TrainError, train
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the subcommand."""
@@ -37,6 +35,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Train and print the final losses."""
+    # torch is imported here, not when the parser is built: every other command starts
+    # without it (seconds per `craft` run).
+    from policies.train import BEST, LOSS_PNG, TRAIN_JSON, StderrProgress, TrainError, train
+
     if args.threads is not None:
         if args.threads < 1:
             raise TrainError(f"--threads must be >= 1, got {args.threads}")
