@@ -195,8 +195,7 @@ def run_experiment(config: ExperimentConfig, out: Path,
                             [out / "data" / "srp" / t for t in arm.srp_tasks],
                             arm.n1, arm.n2, seed=config.seed, per_task=True,
                             report=lambda line: _log(echo, line),
-                            srp_only_tasks=tuple(t for t in arm.srp_tasks
-                                                 if t not in arm.full_tasks))
+                            srp_tasks=arm.srp_tasks)
             write_mix(plan, mix_dir)
             if config.policy == "vision":
                 build_cache(mix_dir, progress=lambda line: _log(echo, line))

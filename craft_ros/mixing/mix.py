@@ -115,9 +115,10 @@ def _draw(seed: int, stream: str, pool: list[Candidate], n: int) -> list[Candida
 
 def select_episodes(full: Sequence[Candidate], srp: Sequence[Candidate], n1: int, n2: int,
                     seed: int, per_task: bool = False,
-                    srp_only_tasks: Sequence[str] = ()) -> Selection:
+                    srp_tasks: Sequence[str] | None = None) -> Selection:
     """Draw N1 full-stage and N2 SRP episodes (per task: that many of each per target with
-    full-stage episodes, and N2 SRP of each of srp_only_tasks, e.g. a novel object)."""
+    full-stage episodes; with srp_tasks, N2 SRP of exactly those targets instead, which may
+    have no full-stage episodes, e.g. a novel object)."""
     if n1 < 1 or n2 < 0:
         raise MixError(f"need N1 >= 1 and N2 >= 0, got N1={n1} N2={n2}")
     fpool, spool = _order(full), _order(srp)
@@ -140,22 +141,21 @@ def select_episodes(full: Sequence[Candidate], srp: Sequence[Candidate], n1: int
         by_f[x.target].append(x)
     for x in spool:
         by_s[x.target].append(x)
-    overlap = sorted(set(srp_only_tasks) & set(tasks))
-    if overlap:
-        raise MixError(f"SRP-only tasks {overlap} have full-stage episodes")
-    srp_tasks = sorted(set(tasks) | set(srp_only_tasks)) if n2 else []
+    chosen_srp_tasks = sorted(tasks if srp_tasks is None else set(srp_tasks)) if n2 else []
     short = [f"task {t}: {len(by_f[t])}/{n1} full-stage, {len(by_s[t])}/{n2} SRP usable"
-             for t in sorted(set(tasks) | set(srp_tasks))
-             if (t in tasks and len(by_f[t]) < n1) or (t in srp_tasks and len(by_s[t]) < n2)]
+             for t in sorted(set(tasks) | set(chosen_srp_tasks))
+             if (t in tasks and len(by_f[t]) < n1)
+             or (t in chosen_srp_tasks and len(by_s[t]) < n2)]
     if short:
         raise MixError("too few episodes per task: " + "; ".join(short))
     chosen_f: list[Candidate] = []
     chosen_s: list[Candidate] = []
     for t in tasks:
         chosen_f += _draw(seed, f"full/{t}", by_f[t], n1)
-    for t in srp_tasks:
+    for t in chosen_srp_tasks:
         chosen_s += _draw(seed, f"srp/{t}", by_s[t], n2)
-    return Selection(tuple(chosen_f), tuple(chosen_s), tuple(sorted(set(tasks) | set(srp_tasks))))
+    return Selection(tuple(chosen_f), tuple(chosen_s),
+                     tuple(sorted(set(tasks) | set(chosen_srp_tasks))))
 
 
 @dataclass(frozen=True)
@@ -307,11 +307,12 @@ def _totals(episodes: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
 def plan_mix(full_dirs: Sequence[Path], srp_dirs: Sequence[Path], n1: int | None,
              n2: int | None, *, seed: int = 0, per_task: bool = False,
              repeat: RepeatPolicy = RepeatPolicy.AUTO, cache: CacheConfig | None = None,
-             report: Report | None = None, srp_only_tasks: Sequence[str] = ()) -> MixPlan:
+             report: Report | None = None, srp_tasks: Sequence[str] | None = None) -> MixPlan:
     """Validate every input and choose the mixture; writes nothing. MixError if impossible.
 
     n1 or n2 None means every usable episode of that pool (not with per_task); with per_task,
-    srp_only_tasks (targets without full-stage data) get N2 SRP episodes each too.
+    srp_tasks (default: every task) are the targets that get N2 SRP episodes each; they may
+    lack full-stage data (a novel object).
     """
     if not isinstance(repeat, RepeatPolicy):
         raise MixError(f"repeat must be a RepeatPolicy, got {repeat!r}")
@@ -346,7 +347,7 @@ def plan_mix(full_dirs: Sequence[Path], srp_dirs: Sequence[Path], n1: int | None
     n2 = len(cands["srp"]) if n2 is None else n2
     try:
         sel = select_episodes(cands["full"], cands["srp"], n1, n2, seed, per_task,
-                              srp_only_tasks)
+                              srp_tasks)
     except MixError as e:
         if skipped:
             raise MixError(f"{e} ({len(skipped)} bag(s) skipped, see above)") from None

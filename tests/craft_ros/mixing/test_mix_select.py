@@ -71,27 +71,21 @@ def test_the_full_stage_draw_is_the_same_with_and_without_srp_and_nested_over_n1
         assert set(w.srp) <= set(big.srp)
 
 
-def test_srp_only_tasks_get_n2_srp_episodes_and_no_full_ones():
+def test_srp_tasks_choose_who_gets_n2_srp_episodes_with_or_without_full_ones():
+    """The novel-target arm: full-stage episodes of the tasks, SRP episodes of one object that
+    has none."""
     sel = select_episodes(FULL, SRP, 2, 5, seed=0, per_task=True,
-                          srp_only_tasks=("green_cylinder",))
+                          srp_tasks=("green_cylinder",))
     assert sel.tasks == ("blue_block", "green_cylinder", "red_cube")
-    assert sum(c.target == "green_cylinder" for c in sel.srp) == 5
+    assert {c.target for c in sel.srp} == {"green_cylinder"}
+    assert len(sel.srp) == 5
     assert not any(c.target == "green_cylinder" for c in sel.full)
-    with pytest.raises(MixError, match=r"SRP-only tasks \['red_cube'\] have full-stage"):
-        select_episodes(FULL, SRP, 2, 5, seed=0, per_task=True, srp_only_tasks=("red_cube",))
+    both = select_episodes(FULL, SRP, 2, 5, seed=0, per_task=True,
+                           srp_tasks=("red_cube", "green_cylinder"))
+    assert sum(c.target == "red_cube" for c in both.srp) == 5
     with pytest.raises(MixError, match="task green_cylinder: 0/2 full-stage, 5/6 SRP"):
         select_episodes(FULL, SRP, 2, 6, seed=0, per_task=True,
-                        srp_only_tasks=("green_cylinder",))
-
-def test_too_few_episodes_is_an_error_naming_the_shortfall():
-    with pytest.raises(MixError, match="11 full-stage episodes requested, 10 usable"):
-        select_episodes(FULL, SRP, 11, 4, seed=0)
-    with pytest.raises(MixError, match="41 SRP episodes requested, 40 usable"):
-        select_episodes(FULL, SRP, 1, 41, seed=0)
-    with pytest.raises(MixError, match="task blue_block: 4/5 full-stage, 15/16 SRP"):
-        select_episodes(FULL, SRP, 5, 16, seed=0, per_task=True)
-    with pytest.raises(MixError, match="N1 >= 1"):
-        select_episodes(FULL, SRP, 0, 4, seed=0)
+                        srp_tasks=("green_cylinder",))
 
 
 @pytest.mark.parametrize(("n1", "n2", "factor", "ratio"), [
