@@ -306,7 +306,8 @@ def summarize_study(config: ExperimentConfig, arms: tuple[Arm, ...], out: Path
     mixture = [a for a in arms if a.kind is ArmKind.MIXTURE]
     if len(mixture) >= 2:
         ps = [a.p_srp for a in mixture]
-        rates = [results["arms"][a.key]["splits"][name]["placed_rate"] for a in mixture]
+        rates = [results["arms"][a.key]["splits"][name]["overall"]["placed_rate"]
+                 for a in mixture]
         k, b = fit_log_mixture(ps, rates)
         results["mixture_fit"] = {"k": round(k, 4), "b": round(b, 4), "p_srp": ps,
                                   "placed_rate": rates,
@@ -317,8 +318,8 @@ def summarize_study(config: ExperimentConfig, arms: tuple[Arm, ...], out: Path
 def _compare(name: str, results: dict[str, Any], placed: dict[str, dict[object, bool]],
              first: Arm, second: Arm, split: str) -> dict[str, Any]:
     """The paired test and the issue's goal between two arms (success = placed, score 1)."""
-    a = results["arms"][first.key]["splits"][split]
-    b = results["arms"][second.key]["splits"][split]
+    a = results["arms"][first.key]["splits"][split]["overall"]
+    b = results["arms"][second.key]["splits"][split]["overall"]
     pairs = paired_outcomes(placed[first.key], placed[second.key])
     diff = (b["placed_rate"] or 0.0) - (a["placed_rate"] or 0.0)
     separate = b["placed_ci95"][0] > a["placed_ci95"][1]

@@ -82,3 +82,35 @@ def test_configs_in_the_repository_load(tmp_path):
     bad.write_text("tasks: [yellow_can]\nn1: 5\nreference_trials: 10\n")
     with pytest.raises(ConfigError, match="reference_split and reference_trials"):
         ExperimentConfig.load(bad)
+
+
+def test_the_study_summary_pairs_scenes_tests_and_fits(tmp_path):
+    """summarize_study on evaluation reports written as `craft eval` writes them."""
+    from craft_cli.experiment import plot_study, results_table, summarize_study
+
+    config = ExperimentConfig(tasks=("yellow_can",), n1=(5,), arms=("wo_srp", "w_srp"),
+                              mixture_total=10, mixture_p=(0.0, 0.5), eval_trials=20)
+    arms = config.design().arms()
+    placed = {"n1_05/wo_srp": 4, "n1_05/w_srp": 14, "mixture/p_00": 6, "mixture/p_50": 9}
+    for arm in arms:
+        trials = [{"seed": 100_000 + i, "object": "yellow_can", "score": 1.0 if i < placed[arm.key]
+                   else 0.0, "success": i < placed[arm.key], "outcome": "success"
+                   if i < placed[arm.key] else "stuck"} for i in range(20)]
+        d = tmp_path / "eval" / arm.key / "seed0" / "zeroshot"
+        d.mkdir(parents=True)
+        (d / "eval_report.json").write_text(json.dumps({"trials": trials}))
+    results = summarize_study(config, arms, tmp_path)
+    (comparison,) = results["comparisons"]
+    assert (comparison["pairs"], comparison["only_first"], comparison["only_second"]) == (20, 0, 10)
+    assert comparison["difference"] == pytest.approx(0.5)
+    assert comparison["goal_met"] is True
+    assert comparison["mcnemar_p"] == pytest.approx(2 / 1024, abs=1e-5)
+    fit = results["mixture_fit"]
+    assert fit["p_srp"] == [0.0, 0.5]
+    assert fit["placed_rate"] == [0.3, 0.45]
+    table = results_table(results)
+    assert "| w/ SRP (N1=5) | 5 | 10 | 0.67 | yellow_can | 0.70 [" in table
+    assert "| N1=5 | 20 | 0 | 10 | 0.002 | +0.50 | yes | met |" in table
+    plot_study(results, tmp_path)
+    assert (tmp_path / "sweep.png").is_file()
+    assert (tmp_path / "mixture.png").is_file()
