@@ -17,7 +17,7 @@ from collections import Counter
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Protocol, TextIO
+from typing import TYPE_CHECKING, Any, Protocol, TextIO
 
 from craft_ros.atomic import stale_temporaries, write_json_atomic
 from craft_ros.bags.errors import BagError
@@ -34,6 +34,9 @@ from launch_py.description import LaunchDescription
 from launch_py.graphs import collect_full_graph, collect_srp_graph
 from launch_py.launcher import ExitReason, Launcher
 from nodes.common import EXIT_FATAL
+
+if TYPE_CHECKING:
+    from craft_cli.ray_cluster import RayTarget
 
 MAX_RESTARTS = 3  # graph restarts in a row (no episode finished between them) before stopping
 LOCK = ".craft-collect.lock"
@@ -59,6 +62,7 @@ class CollectConfig:
     resume: bool = False
     cameras: bool = True
     compression: Compression = Compression.ZSTD  # the recorder's chunk compression
+    ray: RayTarget | None = None  # a Ray cluster instead of the local process pool
 
     def __post_init__(self) -> None:
         if self.episodes < 1:
@@ -85,15 +89,20 @@ def ensure_labels(config: CollectConfig, echo: TextIO) -> None:
             print(f"annotated {obj.name}: {len(out.result.grasps)} labels", file=echo)
 
 
-def worker_graph(config: CollectConfig, w: int, episodes: int,
-                 bags: BagState) -> LaunchDescription:
-    """The graph of worker w: `episodes` new episodes from seeds seed + w, seed + w + W, ..."""
+def worker_graph(config: CollectConfig, w: int, episodes: int, bags: BagState,
+                 queue: bool = False) -> LaunchDescription:
+    """The graph of worker w: `episodes` new episodes from seeds seed + w, seed + w + W, ...
+
+    With queue (a Ray worker), the task manager asks /craft/seed_queue for every scene
+    instead, and the recorder leaves episodes.jsonl to the head.
+    """
     task: dict[str, Any] = {
         "episodes": episodes, "first_seed": config.seed + w, "seed_stride": config.workers,
         "split": config.split.value, "kind": config.mode.value,
         "approach": config.approach.value, "grasp_selection": config.grasps.value,
         "grasp_cache": str(config.grasp_cache.resolve()),
         "done_seeds": sorted(bags.done_seeds), "taken_ids": sorted(bags.taken),
+        "seed_queue": queue,
     }
     make = collect_full_graph if config.mode is EpisodeKind.FULL else collect_srp_graph
     desc = make(str(config.out.resolve()), **task)
@@ -102,7 +111,7 @@ def worker_graph(config: CollectConfig, w: int, episodes: int,
         pool = {o.name for o in objects_in(ObjectSet.SEEN)} | set(config.objects)
         sim |= {"targets": list(config.objects), "objects": sorted(pool)}
     desc = desc.with_overrides("sim", **sim).with_overrides(
-        "recorder", compression=config.compression.value)
+        "recorder", compression=config.compression.value, index=not queue)
     if config.mode is EpisodeKind.SRP:  # SRP approaches drawn as the full-stage g_app is
         desc = desc.with_overrides("approach_sampler", grasp_selection=config.grasps.value)
     return desc
@@ -116,16 +125,18 @@ class BagState:
     taken: frozenset[str]
 
 
-def scan_bags(config: CollectConfig) -> BagState:
+def scan_bags(config: CollectConfig, sole_writer: bool = True) -> BagState:
     """The complete episodes of this collection (its split and kind) and all names in use.
 
     Bags whose writer died are marked INCOMPLETE on the way: never deleted, never counted.
+    sole_writer: the caller holds the collection's lock and no writer of another host is left
+    running (false inside a Ray worker: other nodes may be writing).
     """
     out = config.out
     done: set[int] = set()
     for bag in list_bags(out):
         with contextlib.suppress(OSError):  # a full disk: left RECORDING, still not done
-            mark_interrupted(bag, "recorder died while writing")
+            mark_interrupted(bag, "recorder died while writing", sole_writer)
         try:
             s = read_sidecar(bag)
         except BagError:
@@ -161,7 +172,7 @@ def _episodes(out: Path) -> list[dict[str, Any]]:
 
 
 def _progress(rows: list[dict[str, Any]], total: int, t0: float, echo: TextIO,
-              last: list[str]) -> None:
+              last: list[str], suffix: str = "") -> None:
     done = [r for r in rows if r.get("status") == BagStatus.COMPLETE.value]
     ok = sum(1 for r in done if r.get("success"))
     width = 30
@@ -172,9 +183,9 @@ def _progress(rows: list[dict[str, Any]], total: int, t0: float, echo: TextIO,
     line = (f"[{'#' * filled}{'.' * (width - filled)}] {len(done)}/{total} episodes, "
             f"{ok} succeeded ({pct})")
     if echo.isatty():
-        echo.write(f"\r{line}, {rate:.1f}/min, ETA {eta:.1f} min   ")
+        echo.write(f"\r{line}, {rate:.1f}/min, ETA {eta:.1f} min{suffix}   ")
     elif line != (last[0] if last else ""):
-        echo.write(f"{line}, {rate:.1f}/min\n")  # logs get one line per finished episode
+        echo.write(f"{line}, {rate:.1f}/min{suffix}\n")  # logs: one line per finished episode
     last[:] = [line]
     echo.flush()
 
@@ -191,16 +202,20 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 def run_workers(launchers: list[Launcher], out: Path, total: int, echo: TextIO,
                 supervisor: Supervisor | None = None,
-                rows: Callable[[], list[dict[str, Any]]] | None = None) -> dict[int, ExitReason]:
-    """Run worker graphs until each ends (or Ctrl-C / SIGTERM / SIGHUP), showing progress
-    from out's index (or from `rows`: finished items with "status" and "success").
+                rows: Callable[[], list[dict[str, Any]]] | None = None,
+                stop: threading.Event | None = None) -> dict[int, ExitReason]:
+    """Run worker graphs until each ends (or Ctrl-C / SIGTERM / SIGHUP, or `stop` is set),
+    showing progress from out's index (or from `rows`: finished items with "status" and
+    "success"; none when total is 0).
 
+    The local pool runs all its graphs here; a Ray worker runs its one graph here too.
     Whatever ends the run (a signal, an exception from the supervisor), every graph is shut
     down before this returns or raises.
     """
     count = rows or (lambda: _episodes(out))
-    stop = threading.Event()
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in STOP_SIGNALS}
+    stop = stop or threading.Event()
+    main = threading.current_thread() is threading.main_thread()
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in STOP_SIGNALS} if main else {}
     t0 = time.monotonic()
     exits: dict[int, ExitReason] = {}
     last: list[str] = []
@@ -220,8 +235,9 @@ def run_workers(launchers: list[Launcher], out: Path, total: int, echo: TextIO,
                         exits[w] = reason
                     else:
                         live[w] = replacement
-            with contextlib.suppress(OSError, ValueError):  # the terminal may be gone
-                _progress(count(), total, t0, echo, last)
+            if total > 0:
+                with contextlib.suppress(OSError, ValueError):  # the terminal may be gone
+                    _progress(count(), total, t0, echo, last)
             stop.wait(0.5)
     finally:
         for w, launcher in enumerate(live):
@@ -230,7 +246,8 @@ def run_workers(launchers: list[Launcher], out: Path, total: int, echo: TextIO,
                 exits[w] = ExitReason.INTERRUPTED
         for s, h in previous.items():
             signal.signal(s, h)
-        say(echo, "")
+        if total > 0:
+            say(echo, "")
     for w, launcher in enumerate(live):
         if exits[w] in (ExitReason.NODE_FAILED, ExitReason.CONFIG):
             say(echo, "\n".join(launcher.events[-3:]))
@@ -286,13 +303,21 @@ class Collection:
         return Launcher(worker_graph(self.config, w, max(left, 0), bags),
                         log_dir=self.config.out / "logs" / f"worker{w}")
 
+    def worker_name(self, w: int) -> str:
+        """How messages name worker w."""
+        return f"worker {w}"
+
+    def scan(self) -> BagState:
+        """What the output directory holds now."""
+        return scan_bags(self.config)
+
     def on_exit(self, w: int, launcher: Launcher, reason: ExitReason) -> Launcher | None:
         failure = launcher.failure
         if reason is not ExitReason.NODE_FAILED or failure is None:
             return None
         if failure.code == EXIT_FATAL:
             raise CollectError(failure.last_line.removeprefix("error: "))
-        bags = scan_bags(self.config)
+        bags = self.scan()
         done = self.recorded_by(w, bags)
         if done > self._done_before[w]:
             self._in_a_row[w], self._done_before[w] = 0, done
@@ -300,12 +325,13 @@ class Collection:
         self.restarts.append(Restart(w, failure.node, failure.code, failure.last_line))
         if self._in_a_row[w] > self.max_restarts:
             last = f": {failure.last_line}" if failure.last_line else ""
-            raise CollectError(f"node {failure.node} of worker {w} died "
+            raise CollectError(f"node {failure.node} of {self.worker_name(w)} died "
                                f"{self._in_a_row[w]} time(s) in a row without a finished "
                                f"episode (last exit {failure.code}{last})")
         if done >= self.targets[w]:
             return None
-        say(sys.stderr, f"\nnode {failure.node} of worker {w} died (exit {failure.code}); its "
+        say(sys.stderr, f"\nnode {failure.node} of {self.worker_name(w)} died "
+                        f"(exit {failure.code}); its "
                         f"episode is kept as incomplete, restarting the graph "
                         f"({self._in_a_row[w]}/{self.max_restarts})")
         return self.launcher(w, bags).start()
@@ -393,22 +419,32 @@ def _collect(config: CollectConfig, echo: TextIO, max_restarts: int) -> dict[str
         remove_stale_temporaries(out)
     earlier = _earlier_restarts(out) if config.resume else []
     bags = scan_bags(config)
-    collection = Collection(config, bags, max_restarts)
-    if collection.n_workers:  # SRP-only approaches are drawn from the grasp labels too
+    if len(bags.done_seeds) < config.episodes:  # SRP-only approaches come from the labels too
         ensure_labels(config, echo)
-    launchers = [collection.launcher(w, bags) for w in range(collection.n_workers)]
-    say(echo, f"collecting {config.episodes} {config.mode.value} episodes "
-               f"({len(bags.done_seeds)} done already) with {len(launchers)} worker(s) into {out}")
-    t0 = time.monotonic()
     stopped = ""
     exits: dict[int, ExitReason] = {}
-    try:
-        exits = run_workers(launchers, out, config.episodes, echo, collection)
-    except CollectError as e:
-        stopped = str(e)
+    extra: dict[str, Any] = {}
+    if config.ray is None:
+        collection = Collection(config, bags, max_restarts)
+        restarts = collection.restarts
+        launchers = [collection.launcher(w, bags) for w in range(collection.n_workers)]
+        say(echo, f"collecting {config.episodes} {config.mode.value} episodes "
+                  f"({len(bags.done_seeds)} done already) with {len(launchers)} worker(s) "
+                  f"into {out}")
+        t0 = time.monotonic()
+        try:
+            exits = run_workers(launchers, out, config.episodes, echo, collection)
+        except CollectError as e:
+            stopped = str(e)
+    else:
+        from craft_cli.ray_cluster import collect_on_ray
+
+        run = collect_on_ray(config, bags, max_restarts, echo)
+        exits, t0, restarts, stopped, extra = (run.exits, run.t0, run.restarts, run.stopped,
+                                               run.totals)
     scan_bags(config)  # bags of nodes that died are marked before they are summarised
-    summary = summarize(out, config, time.monotonic() - t0, exits,
-                        earlier + collection.restarts, stopped)
+    summary = summarize(out, config, time.monotonic() - t0, exits, earlier + restarts, stopped)
+    summary["totals"] |= extra
     try:
         write_json_atomic(out / "summary.json", summary)
     except OSError as e:

@@ -7,7 +7,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from craft_cli.collect import run_workers
 from craft_ros.atomic import write_json_atomic
@@ -16,8 +16,12 @@ from craft_ros.catalog import ObjectSet, objects_in, resolve_objects
 from craft_ros.errors import ConfigError
 from craft_ros.evaluation import summarize_trials
 from craft_ros.types import Split
+from launch_py.description import LaunchDescription
 from launch_py.graphs import eval_graph
 from launch_py.launcher import Launcher
+
+if TYPE_CHECKING:
+    from craft_cli.ray_cluster import RayTarget
 
 
 @dataclass(frozen=True)
@@ -36,6 +40,7 @@ class EvalConfig:
     checkpoint_name: str = "best.pt"
     bags: bool = True  # one bag per trial (a recorder in every worker graph)
     resume: bool = False  # continue an interrupted evaluation in out (the same request)
+    ray: RayTarget | None = None  # a Ray cluster instead of the local process pool
 
     def __post_init__(self) -> None:
         if self.trials < 1:
@@ -78,39 +83,38 @@ def evaluate(config: EvalConfig, echo: TextIO = sys.stderr) -> dict[str, Any]:
         rate = 30.0 / load_state_policy(config.checkpoint).stride
     results_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / REQUEST_FILE, {**request, "rounds": rounds + 1})
-    launchers = []
-    for w in range(n_workers):
-        results = results_dir / f"worker{w}.jsonl"
-        done = len(read_results_file(results))  # a worker's trials run in seed order
-        if results.exists() and not results.read_bytes().endswith(b"\n"):
-            with open(results, "a") as f:  # a torn last line stays a line of its own
-                f.write("\n")
-        left = len(range(w, config.trials, n_workers)) - done
-        if left <= 0:
-            continue
-        evaluator: dict[str, Any] = {
-            "trials": left,
-            "first_seed": EVAL_SEED_OFFSET + config.seed + w + done * n_workers,
-            "seed_stride": n_workers, "split": config.split.value, "init": config.init,
-            "max_trial_s": config.max_trial_s, "policy": str(config.checkpoint),
-            "record": config.bags, "results": str(results.resolve())}
-        if rounds:  # bags of an interrupted round keep their names; new ones get new names
-            evaluator["episode_prefix"] = f"eval_r{rounds}"
-        desc = eval_graph(str(out.resolve()), str(config.checkpoint.resolve()),
-                          policy_kind=kind, rate_hz=rate, **evaluator)
-        if config.objects:
-            pool = {o.name for o in objects_in(ObjectSet.SEEN)} | set(config.objects)
-            desc = desc.with_overrides("sim", targets=list(config.objects), objects=sorted(pool))
-        launchers.append(Launcher(desc, log_dir=out / "logs" / f"worker{w}"))
+    # bags of an interrupted round keep their names; new ones get new names
+    prefix = f"eval_r{rounds}" if rounds else ""
     before = len(read_results(results_dir))
-    print(f"evaluating {config.checkpoint} ({kind} policy, {rate:g} Hz) on {config.trials} "
-          f"{config.split.value} trials (init {config.init}) with {n_workers} worker(s)"
-          f"{'' if config.bags else ', no bags'}"
-          f"{f', {before} done already' if config.resume else ''}", file=echo)
     t0 = time.monotonic()
-    exits = run_workers(launchers, out, config.trials, echo,
-                        rows=lambda: [{**r, "status": "complete"}
-                                      for r in read_results(results_dir)])
+    extra: dict[str, Any] = {}
+    if config.ray is not None:
+        from craft_cli.ray_cluster import evaluate_on_ray
+
+        exits, t0, extra = evaluate_on_ray(config, kind, rate, echo, prefix)
+    else:
+        launchers = []
+        for w in range(n_workers):
+            results = results_dir / f"worker{w}.jsonl"
+            done = len(read_results_file(results))  # a worker's trials run in seed order
+            if results.exists() and not results.read_bytes().endswith(b"\n"):
+                with open(results, "a") as f:  # a torn last line stays a line of its own
+                    f.write("\n")
+            left = len(range(w, config.trials, n_workers)) - done
+            if left <= 0:
+                continue
+            desc = eval_worker_graph(config, kind, rate, results, left,
+                                     EVAL_SEED_OFFSET + config.seed + w + done * n_workers,
+                                     n_workers, prefix)
+            launchers.append(Launcher(desc, log_dir=out / "logs" / f"worker{w}"))
+        print(f"evaluating {config.checkpoint} ({kind} policy, {rate:g} Hz) on {config.trials} "
+              f"{config.split.value} trials (init {config.init}) with {n_workers} worker(s)"
+              f"{'' if config.bags else ', no bags'}"
+              f"{f', {before} done already' if config.resume else ''}", file=echo)
+        t0 = time.monotonic()
+        exits = run_workers(launchers, out, config.trials, echo,
+                            rows=lambda: [{**r, "status": "complete"}
+                                          for r in read_results(results_dir)])
     rows = read_results(results_dir)
     wall = time.monotonic() - t0
     report: dict[str, Any] = {
@@ -118,7 +122,7 @@ def evaluate(config: EvalConfig, echo: TextIO = sys.stderr) -> dict[str, Any]:
         "init": config.init, "trials_requested": config.trials, "bags": config.bags,
         "wall_s": round(wall, 1),
         "trials_per_min": round((len(rows) - before) / wall * 60, 2) if wall > 0 else None,
-        "worker_exits": {str(w): e.name for w, e in exits.items()},
+        "worker_exits": {str(w): e.name for w, e in exits.items()}, **extra,
         **summarize_trials(rows), "trials": rows,
         "complete": len(rows) >= config.trials,
     }
@@ -153,6 +157,28 @@ def _check_resume(config: EvalConfig, request: dict[str, Any]) -> int:
         raise ConfigError(f"{out} holds a different evaluation ({', '.join(changed)} differ); "
                           f"resume with the same arguments")
     return int(previous.get("rounds", 1))
+
+
+def eval_worker_graph(config: EvalConfig, kind: str, rate: float, results: Path,
+                      trials: int = 0, first_seed: int = 0, stride: int = 1, prefix: str = "",
+                      queue: bool = False) -> LaunchDescription:
+    """A worker's graph: `trials` trials from seeds first_seed, + stride, ... into the results
+    file; with queue (a Ray worker), every trial seed from /craft/seed_queue instead."""
+    evaluator: dict[str, Any] = {
+        "trials": trials, "first_seed": first_seed, "seed_stride": stride,
+        "split": config.split.value, "init": config.init,
+        "max_trial_s": config.max_trial_s, "policy": str(config.checkpoint),
+        "record": config.bags, "results": str(results.resolve()), "seed_queue": queue}
+    if prefix:
+        evaluator["episode_prefix"] = prefix
+    desc = eval_graph(str(config.out.resolve()), str(config.checkpoint.resolve()),
+                      policy_kind=kind, rate_hz=rate, **evaluator)
+    if config.objects:
+        pool = {o.name for o in objects_in(ObjectSet.SEEN)} | set(config.objects)
+        desc = desc.with_overrides("sim", targets=list(config.objects), objects=sorted(pool))
+    if queue and config.bags:
+        desc = desc.with_overrides("recorder", index=False)
+    return desc
 
 
 def read_results(results_dir: Path) -> list[dict[str, Any]]:

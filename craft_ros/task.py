@@ -51,6 +51,7 @@ class TaskManagerConfig:
     taken_ids: tuple[str, ...] = ()  # names of every bag in the output directory
     reach_tolerance_m: float = 0.01  # SRP success: TCP within this of the sampled pose
     reach_tolerance_deg: float = 5.0
+    seed_queue: bool = False  # seeds from /craft/seed_queue (a Ray worker) instead of the above
 
     def __post_init__(self) -> None:
         if self.episodes < 0 or self.first_seed < 0 or self.seed_stride < 1:
@@ -91,6 +92,7 @@ class EvaluatorConfig:
     episode_subscribers: int = 1
     instruction_subscribers: int = 1
     results: str = ""  # JSON-lines file: one line per trial, appended and fsynced
+    seed_queue: bool = False  # trial seeds from /craft/seed_queue (a Ray worker) instead
 
     def __post_init__(self) -> None:
         if self.trials < 0 or self.first_seed < 0 or self.seed_stride < 1:
@@ -129,6 +131,10 @@ class EpisodeIds:
         self.split = split
         self.taken = taken
         self._attempts: dict[int, int] = {}
+
+    def lease(self, seed: int, attempt: int) -> None:
+        """The attempt at a seed, as the cluster's queue numbered it (--ray)."""
+        self._attempts[seed] = attempt
 
     def attempt_of(self, seed: int) -> int:
         """This run's attempt at a seed."""

@@ -239,6 +239,7 @@ class Service:
     name: str
     type: str
     description: str
+    provider: str = "sim only"
 
 
 SIM_RESET = Service("/sim/reset", "std_srvs/srv/Trigger",
@@ -250,7 +251,12 @@ SIM_PAUSE = Service("/sim/pause", "std_srvs/srv/SetBool",
                     "hold physics (true) or resume it (false); the task side pauses the sim "
                     "while it plans so that bags hold no idle frames and timelines repeat")
 
-SERVICES: tuple[Service, ...] = (SIM_RESET, SIM_PAUSE)
+SEED_QUEUE = Service("/craft/seed_queue", "std_srvs/srv/Trigger",
+                     "the next scene of a Ray cluster's one queue (`--ray`): success false = "
+                     "no more; the message is JSON {seed, attempt}, or {} = ask again",
+                     "craft nodes (a Ray worker)")
+
+SERVICES: tuple[Service, ...] = (SIM_RESET, SIM_PAUSE, SEED_QUEUE)
 
 
 def contract_markdown() -> str:
@@ -261,7 +267,7 @@ def contract_markdown() -> str:
         desc = t.description.replace("|", "\\|")
         rows.append(f"| `{t.name}` | `{t.type}` | {q} | {t.provider.value} | {desc} |")
     for s in SERVICES:
-        rows.append(f"| `{s.name}` (service) | `{s.type}` | - | sim only | {s.description} |")
+        rows.append(f"| `{s.name}` (service) | `{s.type}` | - | {s.provider} | {s.description} |")
     return "\n".join(rows)
 
 

@@ -21,6 +21,7 @@ from nodes.common import LoopNode, declare_config, main_for
 from nodes.eval_flow import EvalFlow
 from nodes.poses import LatestPose
 from nodes.scene_sources import GroundTruthScene
+from nodes.seed_queue import SeedQueueClient
 from nodes.task_side import TaskSide
 
 
@@ -46,10 +47,12 @@ class EvaluatorNode(LoopNode):
         self.side.arm.wait_ready(60.0)
         self.spin_until(connected, 60.0, "the policy graph to connect")
         self.side.recorder.set_stage(Stage.IDLE)
-        for i in range(cfg.trials):
+        seeds = (SeedQueueClient(self).seeds() if cfg.seed_queue  # a Ray worker
+                 else (cfg.first_seed + i * cfg.seed_stride for i in range(cfg.trials)))
+        for seed in seeds:
             if not self.context.ok():
                 return
-            self.flow.trial(cfg.first_seed + i * cfg.seed_stride)
+            self.flow.trial(seed)
 
 
 def main(args: list[str] | None = None) -> None:

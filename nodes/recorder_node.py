@@ -61,6 +61,8 @@ class RecorderConfig:
     topics: tuple[str, ...] = ()  # empty = every recorded contract topic
     compression: Compression = param(Compression.ZSTD, "MCAP chunk compression of each bag")
     progress_period_s: float = 0.02
+    index: bool = param(True, "append each closed bag to out_dir/episodes.jsonl (off on a Ray "
+                              "cluster: the head writes the index of a shared directory)")
 
     def __post_init__(self) -> None:
         unknown = [t for t in self.topics if t not in c.TOPICS_BY_NAME]
@@ -221,7 +223,7 @@ class RecorderNode(Node):
             **dict(body.get("info") or {}))
         discarded = bool((body.get("info") or {}).get("discarded"))
         try:
-            closed = writer.close(final, self.out_dir,
+            closed = writer.close(final, self.out_dir if self.config.index else None,
                                   BagStatus.DISCARDED if discarded else BagStatus.COMPLETE)
         except BagError as e:
             self.fail(str(e))

@@ -31,6 +31,7 @@ from nodes.full_flow import FullFlow
 from nodes.grasp_client import GraspClient
 from nodes.poses import LatestPose
 from nodes.scene_sources import GroundTruthScene
+from nodes.seed_queue import SeedQueueClient
 from nodes.srp_flow import SrpFlow
 from nodes.task_side import TaskSide
 
@@ -49,7 +50,7 @@ class TaskManagerNode(LoopNode):
         approaches = ApproachClient(self, side.ids)
         ee = LatestPose(self, c.EE_POSE)
         self.counts = Counts()
-        episodes = EpisodeIds(cfg.episode_prefix, cfg.split, cfg.taken_ids)
+        self.ids = episodes = EpisodeIds(cfg.episode_prefix, cfg.split, cfg.taken_ids)
         self.flow: FullFlow | SrpFlow
         if truth is None:
             self.flow = SrpFlow(side, cfg, approaches, ee, episodes, self.counts)
@@ -62,9 +63,11 @@ class TaskManagerNode(LoopNode):
         self.side.arm.wait_ready(60.0)
         self.side.recorder.set_stage(Stage.IDLE)
         recorded = 0
-        for seed in scene_seeds(cfg.first_seed, cfg.seed_stride, cfg.episodes,
-                                frozenset(cfg.done_seeds), cfg.max_scenes_factor):
-            if recorded >= cfg.episodes:
+        seeds = (SeedQueueClient(self).seeds(self.ids) if cfg.seed_queue  # a Ray worker
+                 else scene_seeds(cfg.first_seed, cfg.seed_stride, cfg.episodes,
+                                  frozenset(cfg.done_seeds), cfg.max_scenes_factor))
+        for seed in seeds:
+            if recorded >= cfg.episodes and not cfg.seed_queue:
                 break
             if not self.context.ok():
                 return

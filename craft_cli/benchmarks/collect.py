@@ -5,14 +5,18 @@ from __future__ import annotations
 import shutil
 import sys
 import tempfile
+import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from craft_ros.bags.layout import list_bags, read_sidecar
 from craft_ros.bags.reader import decoded
 from craft_ros.episode import BagStatus
 from craft_ros.types import EpisodeKind
 from msgs_py import contract as c
+
+if TYPE_CHECKING:
+    from craft_cli.ray_cluster import RayTarget
 
 PARTS = ("physics", "render", "publish", "pacer_wait", "paused")
 
@@ -32,14 +36,18 @@ def _sim_timing(bag: Path) -> dict[str, float]:
 
 
 def bench_collect(mode: EpisodeKind, episodes: int = 5, seed: int = 0,
-                  out: Path | None = None) -> dict[str, Any]:
-    """Collect `episodes` with one worker; the wall-time split per episode."""
+                  out: Path | None = None, workers: int = 1,
+                  ray: RayTarget | None = None) -> dict[str, Any]:
+    """Collect `episodes` with `workers` local graphs (or on a Ray cluster); the wall-time
+    split per episode."""
     from craft_cli.collect import CollectConfig, collect
 
     scratch = Path(tempfile.mkdtemp(prefix="craft-bench-collect-")) if out is None else out
     try:
+        t0 = time.monotonic()
         summary = collect(CollectConfig(mode=mode, episodes=episodes, out=scratch / "bags",
-                                        seed=seed), echo=sys.stderr)
+                                        seed=seed, workers=workers, ray=ray), echo=sys.stderr)
+        command_wall = time.monotonic() - t0
         rows: list[dict[str, Any]] = []
         for bag in list_bags(scratch / "bags"):
             s = read_sidecar(bag)
@@ -63,6 +71,10 @@ def bench_collect(mode: EpisodeKind, episodes: int = 5, seed: int = 0,
             "benchmark": "collect",
             "mode": mode.value,
             "episodes": n,
+            "workers": totals["workers"],
+            "ray": totals.get("ray"),
+            # the whole command: labels check, cluster start-up or connection included
+            "command_wall_s": round(command_wall, 1),
             "success_rate": totals["success_rate"],
             "episodes_per_wall_minute": totals["episodes_per_wall_minute"],
             "run_wall_s": totals["wall_s"],
@@ -80,3 +92,29 @@ def bench_collect(mode: EpisodeKind, episodes: int = 5, seed: int = 0,
     finally:
         if out is None:
             shutil.rmtree(scratch, ignore_errors=True)
+
+
+def bench_collect_ray(mode: EpisodeKind, episodes: int, seed: int, workers: int,
+                      address: str | None = None) -> dict[str, Any]:
+    """The same episodes with the local process pool (`workers` graphs) and on a Ray cluster
+    (a local one unless address; `workers` graphs per node), one after the other."""
+    from craft_cli.ray_cluster import RayTarget, require_ray
+
+    require_ray(local_only=address is None)
+    local = bench_collect(mode, episodes, seed, workers=workers)
+    on_ray = bench_collect(mode, episodes, seed, workers=1,
+                           ray=RayTarget(address, workers_per_node=workers))
+    rate_local, rate_ray = (r["episodes_per_wall_minute"] for r in (local, on_ray))
+    per_command = [r["episodes"] / r["command_wall_s"] * 60 for r in (local, on_ray)]
+    return {
+        "benchmark": "collect_ray", "mode": mode.value, "episodes": episodes,
+        "workers": workers, "local_pool": local, "ray": on_ray,
+        "episodes_per_minute": {"local_pool": rate_local, "ray": rate_ray},
+        # from the first graph's start to the last episode (the overhead Ray adds per episode)
+        "ray_to_local_ratio": round(rate_ray / rate_local, 3) if rate_local and rate_ray
+        else None,
+        # the whole command, the cluster's start-up included
+        "ray_to_local_ratio_whole_command": round(per_command[1] / per_command[0], 3)
+        if per_command[0] else None,
+        "goal_ratio": 0.9,
+    }

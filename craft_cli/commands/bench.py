@@ -32,6 +32,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="both: full-stage and SRP-only side by side in one run")
     col.add_argument("--episodes", type=int, default=5)
     col.add_argument("--seed", type=int, default=500)
+    col.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                     help="the local process pool against a Ray cluster (a local one unless "
+                          "ADDRESS), the same episodes, in one run")
+    col.add_argument("--workers", type=int, default=2,
+                     help="with --ray: local graphs, and graphs per Ray node (default 2)")
     col.add_argument("--out", type=Path, default=Path("bags/bench"), help="directory for JSON")
     col.set_defaults(func=run_collect)
     det = bsub.add_parser("detect", help="detector 3-D error against ground truth")
@@ -100,6 +105,15 @@ def run_collect(args: argparse.Namespace) -> int:
     from craft_cli.benchmarks.collect import bench_collect
     from craft_ros.types import EpisodeKind
 
+    if args.ray is not None:
+        from craft_cli.benchmarks.collect import bench_collect_ray
+        from craft_ros.errors import ConfigError
+
+        if args.mode == "both":
+            raise ConfigError("--ray compares one mode: --mode full or --mode srp")
+        write_result(args.out, f"collect_ray_{args.mode}", bench_collect_ray(
+            EpisodeKind(args.mode), args.episodes, args.seed, args.workers, args.ray or None))
+        return 0
     modes = ["full", "srp"] if args.mode == "both" else [args.mode]
     results = {m: bench_collect(EpisodeKind(m), args.episodes, args.seed) for m in modes}
     if len(results) == 1:

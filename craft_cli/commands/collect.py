@@ -5,11 +5,15 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from craft_cli.collect import COLLECT_MODES
 from craft_ros.bags.writer import Compression
 from craft_ros.grasp_planning import Approach, GraspSelection
 from craft_ros.types import EpisodeKind, Split
+
+if TYPE_CHECKING:
+    from craft_cli.ray_cluster import RayTarget
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,8 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--split", choices=[s.value for s in Split], default="train")
     p.add_argument("--objects", default="", metavar="LIST",
                    help="comma-separated target objects (default: every seen object)")
-    p.add_argument("--workers", type=int, default=1, metavar="W",
-                   help="parallel graphs, each on its own ROS domain")
+    p.add_argument("--workers", type=int, default=None, metavar="W",
+                   help="parallel graphs on this machine, each on its own ROS domain (default 1)")
     p.add_argument("--approach", choices=[a.value for a in Approach],
                    default=Approach.RELAXED_LINEAR.value)
     p.add_argument("--grasps", choices=[g.value for g in GraspSelection],
@@ -38,7 +42,33 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "(default 3)")
     p.add_argument("--compression", choices=[m.value for m in Compression], default="zstd",
                    help="MCAP chunk compression of the bags (default zstd)")
+    add_ray_arguments(p)
     p.set_defaults(func=run)
+
+
+def add_ray_arguments(p: argparse.ArgumentParser) -> None:
+    """--ray [ADDRESS] and --workers-per-node (collect and eval)."""
+    p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                   help="run the worker graphs on a Ray cluster: ADDRESS (host:port), auto "
+                        "(the cluster the environment names), or nothing (start a local one)")
+    p.add_argument("--workers-per-node", type=int, default=None, metavar="N",
+                   help="with --ray: worker graphs per node (default: the node's CPUs)")
+
+
+def ray_target(args: argparse.Namespace) -> RayTarget | None:
+    """The Ray cluster asked for (ConfigError saying how to install Ray if it is missing)."""
+    from craft_cli.ray_cluster import RayTarget, require_ray
+    from craft_ros.errors import ConfigError
+
+    if args.ray is None:
+        if args.workers_per_node is not None:
+            raise ConfigError("--workers-per-node needs --ray (locally: --workers)")
+        return None
+    if args.workers is not None:
+        raise ConfigError("--workers is the local pool's; on a Ray cluster use "
+                          "--workers-per-node")
+    require_ray(local_only=not args.ray)
+    return RayTarget(args.ray or None, args.workers_per_node)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -53,9 +83,9 @@ def run(args: argparse.Namespace) -> int:
         mode=EpisodeKind(args.mode), episodes=args.episodes, out=args.out, seed=args.seed,
         split=Split(args.split),
         objects=tuple(o.strip() for o in args.objects.split(",") if o.strip()),
-        workers=args.workers, approach=Approach(args.approach),
+        workers=args.workers or 1, approach=Approach(args.approach),
         grasps=GraspSelection(args.grasps), grasp_cache=args.grasp_cache,
-        resume=args.resume, compression=Compression(args.compression))
+        resume=args.resume, compression=Compression(args.compression), ray=ray_target(args))
     summary = collect(config, max_restarts=args.max_restarts)
     t = summary["totals"]
     rate = "-" if t["success_rate"] is None else f"{100 * t['success_rate']:.0f}%"

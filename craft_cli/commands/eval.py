@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from craft_cli.commands.collect import add_ray_arguments, ray_target
 from craft_ros.types import Split
 
 
@@ -18,12 +19,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--objects", default="", metavar="LIST")
     p.add_argument("--out", type=Path, default=None, help="default: RUN/eval_SPLIT_INIT")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=2, help="parallel worker graphs (default 2)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="parallel worker graphs on this machine (default 2)")
     p.add_argument("--max-trial-s", type=float, default=20.0, help="sim seconds per trial")
     p.add_argument("--no-bags", dest="bags", action="store_false",
                    help="no recorder: results only (faster; bags are on by default)")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted evaluation in --out (same arguments)")
+    add_ray_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -35,8 +38,8 @@ def run(args: argparse.Namespace) -> int:
     config = EvalConfig(run=args.run, split=Split(args.split), init=args.init,
                         trials=args.trials, out=out, seed=args.seed,
                         objects=tuple(o.strip() for o in args.objects.split(",") if o.strip()),
-                        workers=args.workers, max_trial_s=args.max_trial_s,
-                        bags=args.bags, resume=args.resume)
+                        workers=args.workers or 2, max_trial_s=args.max_trial_s,
+                        bags=args.bags, resume=args.resume, ray=ray_target(args))
     report = evaluate(config)
     print(format_report(report))
     if not report["complete"]:
@@ -44,4 +47,7 @@ def run(args: argparse.Namespace) -> int:
               f"rerun with --resume to finish (partial report: {out / PARTIAL_REPORT})")
         return 1
     print(f"report: {out / 'eval_report.json'}")
+    if report.get("stopped"):
+        print(f"craft eval: stopped: {report['stopped']}")
+        return 1
     return 0 if all(v == "CLEAN" for v in report["worker_exits"].values()) else 1

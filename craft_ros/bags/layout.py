@@ -51,10 +51,17 @@ def list_bags(root: Path) -> list[Path]:
     return sorted(p for p in root.iterdir() if p.is_dir() and (p / SIDECAR).exists())
 
 
-def _writer_alive(summary: EpisodeSummary) -> bool:
-    """Whether the process that writes this bag is still running on this host."""
+def _writer_alive(summary: EpisodeSummary, sole_writer: bool = False) -> bool:
+    """Whether the process that writes this bag is still running.
+
+    On this host the pid says; a writer on another host (a cluster node writing into a shared
+    directory) is presumed alive, unless the caller is the only writer left (sole_writer: it
+    holds the collection's lock and every other writer of it has stopped).
+    """
     pid, host = summary.info.get("recorder_pid"), summary.info.get("host")
-    if not isinstance(pid, int) or host != socket.gethostname():
+    if host != socket.gethostname():
+        return not sole_writer and isinstance(pid, int) and isinstance(host, str)
+    if not isinstance(pid, int):
         return False
     try:
         os.kill(pid, 0)
@@ -65,13 +72,14 @@ def _writer_alive(summary: EpisodeSummary) -> bool:
     return pid != os.getpid()
 
 
-def mark_interrupted(bag: Path, reason: str) -> EpisodeSummary | None:
-    """Mark a bag whose writer died as INCOMPLETE (data are kept); None if it was not recording."""
+def mark_interrupted(bag: Path, reason: str, sole_writer: bool = False) -> EpisodeSummary | None:
+    """Mark a bag whose writer died as INCOMPLETE (data are kept); None if it was not recording
+    (or its writer may still be alive: see _writer_alive)."""
     try:
         summary = read_sidecar(bag)
     except BagError:
         return None
-    if summary.status is not BagStatus.RECORDING or _writer_alive(summary):
+    if summary.status is not BagStatus.RECORDING or _writer_alive(summary, sole_writer):
         return None
     marked = summary.with_outcome(summary.success, summary.score, summary.segments,
                                   summary.end_ns, BagStatus.INCOMPLETE, interrupted=reason)
