@@ -232,16 +232,16 @@ def test_a_node_that_keeps_dying_stops_the_collection_with_one_line(tmp_path):
 def test_no_node_outlives_craft_collect(tmp_path, sig):
     out = tmp_path / "d"
     run = Run(out, "--episodes", "1", "--seed", "0")
-    wait_for(lambda: recording_with_data(out / "ep_train_000000"), EPISODE_TIMEOUT,
-             "the episode to record", run)
+    # Whichever try of the scene is being recorded (a loaded machine may retry the first).
+    wait_for(lambda: bool(recording(out)), EPISODE_TIMEOUT, "an episode to record", run)
+    bag = out / recording(out)
     domain = domain_of(node_pids(out)[0])
     run.proc.send_signal(sig)
     run.wait(30)
     wait_for(lambda: not node_pids(out), 10, "every node to exit")
     with lease_domain(domain):  # the graph's domain is free again
         pass
-    wait_for(lambda: status(out / "ep_train_000000") is BagStatus.INCOMPLETE, 10,
-             "the bag to be marked incomplete")
+    wait_for(lambda: status(bag) is BagStatus.INCOMPLETE, 10, "the bag to be marked incomplete")
     if sig is signal.SIGHUP:  # a closed terminal stops it like Ctrl-C, summary and all
         assert run.proc.returncode == 1
         assert summary(out)["totals"]["incomplete"] == 1
