@@ -233,8 +233,10 @@ def test_no_node_outlives_craft_collect(tmp_path, sig):
     out = tmp_path / "d"
     run = Run(out, "--episodes", "1", "--seed", "0")
     # Whichever try of the scene is being recorded (a loaded machine may retry the first).
-    wait_for(lambda: bool(recording(out)), EPISODE_TIMEOUT, "an episode to record", run)
-    bag = out / recording(out)
+    seen: list[str] = []
+    wait_for(lambda: bool(seen.append(recording(out)) or seen[-1]), EPISODE_TIMEOUT,
+             "an episode to record", run)
+    bag = out / seen[-1]
     domain = domain_of(node_pids(out)[0])
     run.proc.send_signal(sig)
     run.wait(30)
