@@ -458,6 +458,13 @@ class ClusterRun:
     stopped: str = ""
     t0: float = field(default_factory=time.monotonic)
     totals: dict[str, Any] = field(default_factory=dict)
+    ended: float = 0.0  # when the last worker ended (before the cluster is left)
+
+    def excluding_shutdown(self) -> ClusterRun:
+        """t0 moved so that now - t0 is the run's wall time, without leaving the cluster."""
+        if self.ended:
+            self.t0 += time.monotonic() - self.ended
+        return self
 
 
 def drive(target: RayTarget, job: CollectJob | EvalJob, plan: QueuePlan, echo: TextIO,
@@ -553,7 +560,8 @@ def _drive(ray: Any, run: ClusterRun, queue: Any, workers: list[Any], slots: lis
     if not run.stopped and state and not state.get("finished") and not stop.is_set():
         run.stopped = (f"every Ray worker ended with {plan.need - state['done']} of "
                        f"{plan.need} scenes left (see the logs under {plan.out / 'logs'})")
-    wall = max(1e-9, time.monotonic() - run.t0)
+    run.ended = time.monotonic()
+    wall = max(1e-9, run.ended - run.t0)
     run.totals = {"workers": len(workers), "ray": {
         "nodes": {n: {"episodes": k, "per_minute": round(k / (wall / 60), 3)}
                   for n, k in sorted(state.get("per_node", {}).items())},
@@ -583,7 +591,8 @@ def collect_on_ray(config: CollectConfig, bags: BagState, max_restarts: int,
         return ClusterRun()
     return drive(target, CollectJob(config, max_restarts), plan, echo,
                  f"collecting {config.episodes} {config.mode.value} episodes "
-                 f"({len(bags.done_seeds)} done already)", lambda: _episodes(config.out))
+                 f"({len(bags.done_seeds)} done already)",
+                 lambda: _episodes(config.out)).excluding_shutdown()
 
 
 def evaluate_on_ray(config: EvalConfig, kind: str, rate: float, echo: TextIO,
@@ -604,4 +613,5 @@ def evaluate_on_ray(config: EvalConfig, kind: str, rate: float, echo: TextIO,
                 f"evaluating {config.checkpoint} ({kind} policy) on {config.trials} "
                 f"{config.split.value} trials", lambda: [{**r, "status": "complete"}
                                                           for r in read_results(results)])
+    run.excluding_shutdown()
     return run.exits, run.t0, {**run.totals, "stopped": run.stopped}
