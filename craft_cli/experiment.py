@@ -385,6 +385,16 @@ def plot_study(results: dict[str, Any], out: Path) -> None:
         r = o["placed_rate"] or 0.0
         return r, r - o["placed_ci95"][0], o["placed_ci95"][1] - r
 
+    def finish(fig: Any, ax: Any, title: str, name: str, legend: bool = True) -> None:
+        ax.set_ylabel(f"{split} placed (score 1)")
+        ax.set_ylim(0, 1)
+        if legend:
+            ax.legend()
+        ax.set_title(title)
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+
     sweep = [a for a in arms if a["kind"] in ("wo_srp", "w_srp", "upper")]
     if sweep:
         fig, ax = plt.subplots(figsize=(6, 4))
@@ -397,13 +407,7 @@ def plot_study(results: dict[str, Any], out: Path) -> None:
                         [p[0] for p in pts], yerr=[[p[1] for p in pts], [p[2] for p in pts]],
                         fmt="o-", capsize=5, color=colour, label=sel[0]["label"].split(" (")[0])
         ax.set_xlabel("N1 (full-stage episodes per task)")
-        ax.set_ylabel(f"{split} placed (score 1)")
-        ax.set_ylim(0, 1)
-        ax.legend()
-        ax.set_title("N1 sweep, 95% Wilson intervals")
-        fig.tight_layout()
-        fig.savefig(out / "sweep.png", dpi=110)
-        plt.close(fig)
+        finish(fig, ax, "N1 sweep, 95% Wilson intervals", "sweep.png")
     mixture = [a for a in arms if a["kind"] == "mixture"]
     if mixture:
         fig, ax = plt.subplots(figsize=(6, 4))
@@ -417,13 +421,7 @@ def plot_study(results: dict[str, Any], out: Path) -> None:
             ax.plot(xs, [fit["k"] * math.log(1 - x) + fit["b"] for x in xs], "--", color="#555",
                     label=f"{fit['k']:.2f} ln(1 - p) + {fit['b']:.2f}")
         ax.set_xlabel(f"p_srp at N1 + N2 = {mixture[0]['trajectories_per_task']} per task")
-        ax.set_ylabel(f"{split} placed (score 1)")
-        ax.set_ylim(0, 1)
-        ax.legend()
-        ax.set_title("mixture curve")
-        fig.tight_layout()
-        fig.savefig(out / "mixture.png", dpi=110)
-        plt.close(fig)
+        finish(fig, ax, "mixture curve", "mixture.png")
     novel = [a for a in arms if a["kind"] in ("novel_none", "novel_srp")]
     if novel:
         fig, ax = plt.subplots(figsize=(5, 4))
@@ -431,9 +429,5 @@ def plot_study(results: dict[str, Any], out: Path) -> None:
         ax.bar([a["label"].split(" (")[0] for a in novel], [p[0] for p in pts],
                yerr=[[p[1] for p in pts], [p[2] for p in pts]], capsize=6,
                color=["#888", "#2a7"][: len(novel)])
-        ax.set_ylim(0, 1)
-        ax.set_ylabel(f"{split} placed (score 1)")
-        ax.set_title(f"novel target {', '.join(novel[0]['eval_objects'])}")
-        fig.tight_layout()
-        fig.savefig(out / "novel.png", dpi=110)
-        plt.close(fig)
+        finish(fig, ax, f"novel target {', '.join(novel[0]['eval_objects'])}", "novel.png",
+               legend=False)
