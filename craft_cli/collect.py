@@ -392,7 +392,7 @@ def exclusive(out: Path) -> Iterator[None]:
         yield
 
 
-def collect(config: CollectConfig, echo: TextIO = sys.stderr,
+def collect(config: CollectConfig, echo: TextIO | None = None,
             max_restarts: int = MAX_RESTARTS) -> dict[str, Any]:
     """Run (or resume) the collection until N complete episodes; summary.json.
 
@@ -400,6 +400,7 @@ def collect(config: CollectConfig, echo: TextIO = sys.stderr,
     restarted with its graph (up to max_restarts times in a row); a full disk stops it with
     CollectError naming the path and what was kept. `resume` picks up from any of these.
     """
+    echo = sys.stderr if echo is None else echo  # the stderr of now, not of import time
     out = config.out
     existing = list_bags(out) if out.is_dir() else []
     if existing and not config.resume:

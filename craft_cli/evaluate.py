@@ -65,8 +65,9 @@ class EvalConfig:
 EVAL_SEED_OFFSET = 100_000
 
 
-def evaluate(config: EvalConfig, echo: TextIO = sys.stderr) -> dict[str, Any]:
+def evaluate(config: EvalConfig, echo: TextIO | None = None) -> dict[str, Any]:
     """Run the trials and write out/eval_report.json; the report."""
+    echo = sys.stderr if echo is None else echo  # the stderr of now, not of import time
     from policies.runtime import checkpoint_kind, load_state_policy
 
     out = config.out

@@ -149,8 +149,9 @@ def object_seed(config: ExperimentConfig, name: str, kind: EpisodeKind) -> int:
 
 
 def run_experiment(config: ExperimentConfig, out: Path,
-                   echo: TextIO = sys.stderr) -> dict[str, Any]:
+                   echo: TextIO | None = None) -> dict[str, Any]:
     """Run (or resume) every step; returns and writes the results."""
+    echo = sys.stderr if echo is None else echo  # the stderr of now, not of import time
     from craft_cli.collect import CollectConfig, collect
     from craft_cli.evaluate import EvalConfig, evaluate
     from craft_ros.grasp_planning import GraspSelection

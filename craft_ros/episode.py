@@ -213,6 +213,7 @@ class RecorderStatus(Message):
     bag: str = ""
     reason: str = ""
     messages: int = 0
+    stage: Stage = Stage.IDLE  # the last stage transition the recorder has taken
 
 
 def segments_from_transitions(transitions: list[tuple[int, Stage]], start_ns: int,

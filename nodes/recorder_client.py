@@ -58,9 +58,16 @@ class RecorderClient:
                 self.pub_instruction.get_subscription_count())
 
     def set_stage(self, stage: Stage) -> None:
-        """Publish a stage transition."""
+        """Publish a stage transition; with record, wait until the recorder has taken it.
+
+        Called while the sim holds, so the transition lands at the same sim time in every
+        run however late the recorder serves it.
+        """
         self.stage = stage
         self.pub_stage.publish(String(data=stage.value))
+        if self.record:
+            self.node.spin_until(lambda: self.status.stage is stage, self.timeout_s,
+                                 f"the recorder to enter {stage.value}")
 
     def begin(self, summary: EpisodeSummary) -> None:
         """Publish the instruction, enter SRP and announce the episode; with record, wait

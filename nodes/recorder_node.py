@@ -2,11 +2,17 @@
 
 Episodes open and close on /craft/episode events. Every message is logged at sim time (never
 wall clock): a sensor message at its own header stamp (when it was published, however late a
-loaded machine served it here), anything else at the time it arrived. The latest message
-of each latched topic (instruction, stage, static camera pose) is written at the start of each
-bag, so every bag stands alone. The recorder publishes its progress in sim time; the sim node
-waits for it (back-pressure), which with reliable, deep queues is what makes recording
-lossless.
+loaded machine served it here), anything else at the time it arrived. A bag holds the sensor
+messages stamped from its BEGIN on: one stamped earlier but served late is left out, one
+stamped at BEGIN itself is in even if it was served first, so what a bag holds does not depend
+on how loaded the machine was. The latest message of each latched topic (instruction, stage,
+static camera pose) is written at the start of each bag, so every bag stands alone. The
+status confirms each stage transition (the task side waits for it while the sim holds).
+
+The recorder publishes its progress: the stamp of the last /clock message it has recorded
+(not its own clock, which skips ahead to the newest tick). The sim node and the replay never
+run more than their lead past it (back-pressure), which with reliable, deep queues is what
+makes recording lossless.
 """
 
 from __future__ import annotations
@@ -14,7 +20,7 @@ from __future__ import annotations
 import os
 import socket
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -103,6 +109,9 @@ class RecorderNode(Node):
         self._latched: dict[str, bytes] = {}
         self._transitions: list[tuple[int, Stage]] = []
         self._stage = Stage.IDLE
+        self._status = RecorderStatus(RecorderState.IDLE)
+        self._recorded_clock_ns = -1  # stamp of the last /clock message taken here
+        self._last: dict[str, tuple[int, bytes]] = {}  # volatile sensor topic -> (stamp, data)
         self.pub_status = publisher(self, c.RECORDER_STATUS)
         self.pub_progress = publisher(self, c.RECORDER_PROGRESS)
         for topic in self.topics:
@@ -120,19 +129,26 @@ class RecorderNode(Node):
         return int(self.get_clock().now().nanoseconds)
 
     def publish_status(self, state: str, **extra: Any) -> None:
-        """Latched recorder status."""
+        """Latched recorder status (with the current stage)."""
         fields: dict[str, Any] = {k: "" if v is None else v for k, v in extra.items()}
-        publish_message(self.pub_status, RecorderStatus(RecorderState(state), **fields))
+        self._status = RecorderStatus(RecorderState(state), **fields, stage=self._stage)
+        publish_message(self.pub_status, self._status)
 
     def publish_progress(self) -> None:
-        """Tell the sim how far the recorder has got."""
-        self.pub_progress.publish(Clock(clock=to_time(self.now_ns())))
+        """Tell the sim (or a replay) how far the recorder has got."""
+        done = self._recorded_clock_ns if self._recorded_clock_ns >= 0 else self.now_ns()
+        self.pub_progress.publish(Clock(clock=to_time(done)))
 
     # --- data ---------------------------------------------------------------------------
     def on_message(self, topic: c.Topic, data: bytes) -> None:
         now = self.now_ns()
         if topic.type in STAMPED_TYPES and topic.qos.durability is c.Durability.VOLATILE:
             now = log_time_ns(now, cdr_stamp_ns(data))
+            if topic.name == c.CLOCK.name:
+                self._recorded_clock_ns = now
+            self._last[topic.name] = (now, data)
+            if self.writer is not None and now < self.writer.summary.start_ns:
+                return  # stamped before this episode began
         if topic.name == c.EPISODE.name:
             self.on_episode(data, now)
             return
@@ -159,6 +175,9 @@ class RecorderNode(Node):
             return
         if self.writer is not None:
             self._transitions.append((now, self._stage))
+        if self._status.stage is not self._stage:
+            self._status = replace(self._status, stage=self._stage)
+            publish_message(self.pub_status, self._status)
 
     def on_episode(self, data: bytes, now: int) -> None:
         msg = deserialize_message(data, String)
@@ -204,6 +223,9 @@ class RecorderNode(Node):
         for name, data in self._latched.items():
             self._write(name, now, data)
         self._write(c.EPISODE.name, now, event)
+        for name, (stamp, data) in self._last.items():
+            if stamp == now:  # published at BEGIN but served before it
+                self._write(name, now, data)
         self.publish_status("recording", episode_id=summary.episode_id, bag=str(path))
         self.get_logger().info(f"{summary.episode_id}: recording")
 

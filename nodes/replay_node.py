@@ -3,28 +3,45 @@
 Messages go out as stored (CDR bytes, no re-serialization), paced by bag time / rate
 (rate 0 = as fast as possible). Like the sim, it never runs more than recorder_lead_s ahead
 of a live recorder, so replay followed by re-recording loses nothing. /craft/episode events
-are barriers: a short pause before each lets every earlier message land first.
+are barriers: before each, the recorder has recorded every /clock tick sent so far; after
+each, the recorder has opened (or closed) that episode. With no recorder listening, nothing
+waits.
 """
 
 from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
 
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.reader import bag_info, iter_raw
+from craft_ros.codec import CodecError
+from craft_ros.episode import EpisodeEvent, EpisodeMessage, RecorderState, RecorderStatus
 from craft_ros.errors import ConfigError
 from msgs_py import contract as c
 from msgs_py.messages import from_time, msg_class
-from nodes.common import declare_config, main_for, param, qos_profile, subscription
+from nodes.common import (
+    declare_config,
+    main_for,
+    message_subscription,
+    param,
+    qos_profile,
+    subscription,
+)
 
-BARRIER_S = 0.25
+RECORDER_SILENT_S = 2.0  # a recorder this long without progress is taken to be gone
+EVENT_TIMEOUT_S = 30.0  # at most this long for a recorder to take an episode event
+ACK_TIMEOUT_S = 10.0  # at most this long for subscribers to acknowledge the tail
 
 
 @dataclass(frozen=True)
@@ -67,22 +84,54 @@ class ReplayNode(Node):
                 msg_class(t.type), t.name, qos)
         self._recorder_ns = -1
         self._recorder_wall = 0.0
+        self._status: RecorderStatus | None = None
         self.published = 0
         if self.config.recorder_lead_s > 0:
             subscription(self, c.RECORDER_PROGRESS, self.on_progress)
+            message_subscription(self, c.RECORDER_STATUS, RecorderStatus, self.on_status)
 
     def on_progress(self, msg: Clock) -> None:
-        self._recorder_ns = max(self._recorder_ns, from_time(msg.clock))
+        self._recorder_ns = from_time(msg.clock)
         self._recorder_wall = time.monotonic()
 
-    def _wait_recorder(self, executor: SingleThreadedExecutor, clock_ns: int) -> None:
-        lead = int(self.config.recorder_lead_s * 1e9)
-        while (self._recorder_ns >= 0 and clock_ns - self._recorder_ns > lead
-               and self.context.ok()):
-            if time.monotonic() - self._recorder_wall > 2.0:
-                self._recorder_ns = -1
+    def on_status(self, status: RecorderStatus) -> None:
+        self._status = status
+
+    def _recorder_live(self) -> bool:
+        return (self._recorder_ns >= 0
+                and time.monotonic() - self._recorder_wall < RECORDER_SILENT_S)
+
+    def _spin_while(self, executor: SingleThreadedExecutor, waiting: Callable[[], bool],
+                    timeout_s: float) -> None:
+        end = time.monotonic() + timeout_s
+        while waiting() and self._recorder_live() and self.context.ok():
+            if time.monotonic() > end:
+                self.get_logger().warning("the recorder fell behind; replaying on")
                 return
             executor.spin_once(timeout_sec=0.002)
+
+    def _wait_recorder(self, executor: SingleThreadedExecutor, clock_ns: int,
+                       lead_s: float) -> None:
+        lead = int(lead_s * 1e9)
+        self._spin_while(executor, lambda: clock_ns - self._recorder_ns > lead, EVENT_TIMEOUT_S)
+
+    def _wait_event_taken(self, executor: SingleThreadedExecutor, data: bytes) -> None:
+        """Until the recorder has opened (BEGIN) or closed (END) the event's episode."""
+        try:
+            event = EpisodeMessage.from_json(deserialize_message(data, String).data)
+        except CodecError:
+            return  # the recorder drops it too
+        eid = event.episode_id
+
+        def waiting() -> bool:
+            s = self._status
+            if s is None or s.episode_id != eid:
+                return True
+            if event.event is EpisodeEvent.BEGIN:
+                return s.state is RecorderState.IDLE
+            return s.state is RecorderState.RECORDING
+
+        self._spin_while(executor, waiting, EVENT_TIMEOUT_S)
 
     def run(self) -> None:
         """Replay once (or forever with loop)."""
@@ -99,10 +148,9 @@ class ReplayNode(Node):
             self.replay_once(executor)
             if not self.config.loop:
                 break
-        # Let reliable subscribers fetch the tail before the publishers go away.
-        end = time.monotonic() + BARRIER_S
-        while time.monotonic() < end and self.context.ok():
-            executor.spin_once(timeout_sec=0.02)
+        # Reliable subscribers fetch the tail before the publishers go away.
+        for pub in self.publishers_by_topic.values():
+            pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         self.get_logger().info(f"replayed {self.published} messages from {self.bag}")
 
     def replay_once(self, executor: SingleThreadedExecutor) -> None:
@@ -121,13 +169,13 @@ class ReplayNode(Node):
                     executor.spin_once(timeout_sec=min(0.01, max(0.0, due - time.monotonic())))
             if msg.topic == c.CLOCK.name:
                 clock_ns = msg.log_ns
-                self._wait_recorder(executor, clock_ns)
+                self._wait_recorder(executor, clock_ns, self.config.recorder_lead_s)
             if msg.topic == c.EPISODE.name:
-                self._pause(executor, BARRIER_S)
+                self._wait_recorder(executor, clock_ns, 0.0)
             self.publishers_by_topic[msg.topic].publish(msg.data)
             self.published += 1
             if msg.topic == c.EPISODE.name:
-                self._pause(executor, BARRIER_S)
+                self._wait_event_taken(executor, msg.data)
             else:
                 executor.spin_once(timeout_sec=0.0)
 

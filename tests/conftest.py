@@ -183,7 +183,10 @@ class TaskSide:
         return self.state()
 
     def stage(self, stage: Stage) -> None:
+        """Publish a transition and wait until the recorder has taken it."""
         self.pub[c.STAGE.name].publish(String(data=stage.value))
+        assert self.probe.spin_until(lambda: self.state().get("stage") == stage.value,
+                                     timeout=60), self.state()
 
     def move_arm(self, delta: float, seconds: float) -> None:
         """Joint trajectory from the current arm position to one with joints 1 and 4 moved."""

@@ -125,7 +125,8 @@ def test_refuses_to_overwrite_an_existing_bag(launch, probe_factory, tmp_path):
     state = task.wait_state("error", "ep_same")
     assert "refusing to overwrite" in state["reason"]
     assert hashlib.sha256(mcap.read_bytes()).hexdigest() == digest
-    assert verify_bag(tmp_path / "bags" / "ep_same").ok
+    report = verify_bag(tmp_path / "bags" / "ep_same")
+    assert report.ok, report.problems
 
 
 @pytest.mark.parametrize("compression", ["lz4", "none"])
