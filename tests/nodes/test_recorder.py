@@ -68,7 +68,11 @@ def test_bag_holds_every_message_of_every_stream_in_order(launch, probe_factory,
     assert lag.min() >= 0
     assert lag.max() < 0.3e9
     summary = report.info.summary
+    # What was stamped before BEGIN is not in the bag, whenever the recorder served it.
+    assert min(t for m in msgs.values() for t, _ in m) == summary.start_ns
+    assert min(stamp) >= summary.start_ns
     assert [s.stage for s in summary.segments] == [Stage.SRP, Stage.PIP, Stage.SRP]
+    assert summary.segments[0].start_ns == summary.start_ns  # the stage was taken before BEGIN
     assert summary.success is True
     assert summary.score == 1.0
     assert summary.info["message_counts"]["/clock"] == len(msgs["/clock"])
