@@ -86,11 +86,19 @@ def eval_graph(out_dir: str = "bags", checkpoint: str = "", policy_kind: str = "
     near = evaluator.get("init") == "near"
     state = policy_kind == "state"
     sim = sim_graph().nodes[0]
-    sim_params: dict[str, object] = {"policy_lead_s": round(1.0 / rate_hz + 1 / 240, 6)}
+    # One policy period plus a clock tick: a policy timer due just after a tick fires on the
+    # next one, and the sim must be allowed to publish it.
+    clock_hz = 240
+    sim_params: dict[str, object] = {}
     if state:
         sim_params |= {"cameras": ["table"], "camera_hz": detect_hz}
-    if not near:  # nothing watches trajectories step by step: state and clock at 60 Hz do
-        sim_params |= {"clock_hz": 60, "joint_state_hz": 60}
+    if not near:
+        # Nothing watches trajectories step by step (near init's planner does): state and
+        # clock at 30 Hz do, three ticks per 10 Hz policy step; the evaluator paces on them.
+        clock_hz = 30
+        sim_params |= {"clock_hz": clock_hz, "joint_state_hz": clock_hz,
+                       "motion_lead_s": round(1.0 / clock_hz + 1 / 240, 6)}
+    sim_params["policy_lead_s"] = round(1.0 / rate_hz + 1.0 / clock_hz + 1 / 240, 6)
     nodes = [NodeSpec(sim.module, sim.name, parameter_files=sim.parameter_files,
                       parameters=sim_params, use_sim_time=False)]
     if record:

@@ -157,8 +157,13 @@ class ArmInterface:
     def paced_wait(self, done: Callable[[], bool], timeout_s: float, what: str) -> None:
         """Wait for done() while pacing the sim: it never runs more than its motion lead past
         the last joint state seen here, so the wait ends at the same step in every run."""
+        sent = -1
+
         def check() -> bool:
-            self.pub_progress.publish(Clock(clock=to_time(max(1, self.stamp_ns))))
+            nonlocal sent
+            if self.stamp_ns != sent:  # once per new joint state: the sim only needs news
+                sent = self.stamp_ns
+                self.pub_progress.publish(Clock(clock=to_time(max(1, sent))))
             return done()
 
         try:

@@ -81,6 +81,16 @@ class SimNodeConfig:
         leads = (self.recorder_lead_s, self.policy_lead_s, self.motion_lead_s)
         if min(leads) < 0 or self.recorder_timeout_s <= 0:
             raise ConfigError("need recorder_lead_s, policy_lead_s >= 0, recorder_timeout_s > 0")
+        # Each pacer reports the stamp of the last message it saw; a lead shorter than that
+        # message's period holds the sim before it publishes the next one: a deadlock.
+        clock_hz = self.clock_hz or self.physics_hz
+        for name, topic, hz in (("recorder_lead_s", "/clock", clock_hz),
+                                ("policy_lead_s", "/clock", clock_hz),
+                                ("motion_lead_s", "/joint_states", self.joint_state_hz)):
+            lead = getattr(self, name)
+            if 0 < lead < 1.0 / hz:
+                raise ConfigError(f"{name}={lead:g} is shorter than one {topic} period "
+                                  f"(1/{hz} s): the sim would wait for a message it holds back")
         if self.real_time_factor < 0:
             raise ConfigError(f"real_time_factor must be >= 0, got {self.real_time_factor}")
         resolve_objects(self.objects)  # unknown names raise ConfigError
@@ -204,7 +214,7 @@ class SimNode(Node):
                     pacer.progress_ns = -1
                     break
                 t0 = time.perf_counter()
-                executor.spin_once(timeout_sec=0.002)
+                executor.spin_once(timeout_sec=0.05)  # returns at the pacer's next message
                 self.timing["pacer_wait"] += time.perf_counter() - t0
 
     def on_gripper(self, msg: Float64) -> None:

@@ -119,3 +119,17 @@ def test_a_camera_rate_out_of_range_is_a_config_error(make_node):
 
     with pytest.raises(ConfigError, match=r"^parameter camera_hz=-30 is out of range \[1, 1000\]$"):
         declare_config(make_node(camera_hz=-30), SimNodeConfig)
+
+
+def test_a_lead_shorter_than_the_paced_message_period_is_a_config_error():
+    """A motion node paces on joint states: with a lead under their period the sim would hold
+    back the very message it waits for."""
+    from nodes.sim_node import SimNodeConfig
+
+    with pytest.raises(ConfigError, match=r"^motion_lead_s=0.02 is shorter than one "
+                                          r"/joint_states period \(1/30 s\)"):
+        SimNodeConfig(joint_state_hz=30, motion_lead_s=0.02)
+    with pytest.raises(ConfigError, match=r"^policy_lead_s=0.01 .* /clock period \(1/60 s\)"):
+        SimNodeConfig(clock_hz=60, policy_lead_s=0.01)
+    SimNodeConfig(joint_state_hz=30, clock_hz=30, motion_lead_s=0.0375, policy_lead_s=0.1375)
+    SimNodeConfig(joint_state_hz=30, motion_lead_s=0.0)  # 0: no pacing at all
