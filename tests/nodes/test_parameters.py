@@ -93,7 +93,7 @@ def test_start_up_values_outside_the_range_are_config_errors(make_node):
 
 
 NODE_CONFIGS = [
-    ("nodes.sim_node", "SimNodeConfig"), ("nodes.planner_node", "PlannerConfig"),
+    ("nodes.sim_config", "SimNodeConfig"), ("nodes.planner_node", "PlannerConfig"),
     ("nodes.grasp_executor_node", "GraspExecutorConfig"),
     ("nodes.detector_node", "DetectorConfig"), ("nodes.approach_sampler_node", "SamplerConfig"),
     ("nodes.replay_node", "ReplayConfig"),
@@ -115,7 +115,7 @@ def test_every_node_parameter_is_described_and_its_default_in_range(make_node, m
 
 
 def test_a_camera_rate_out_of_range_is_a_config_error(make_node):
-    from nodes.sim_node import SimNodeConfig
+    from nodes.sim_config import SimNodeConfig
 
     with pytest.raises(ConfigError, match=r"^parameter camera_hz=-30 is out of range \[1, 1000\]$"):
         declare_config(make_node(camera_hz=-30), SimNodeConfig)
@@ -124,7 +124,7 @@ def test_a_camera_rate_out_of_range_is_a_config_error(make_node):
 def test_a_lead_shorter_than_the_paced_message_period_is_a_config_error():
     """A motion node paces on joint states: with a lead under their period the sim would hold
     back the very message it waits for."""
-    from nodes.sim_node import SimNodeConfig
+    from nodes.sim_config import SimNodeConfig
 
     with pytest.raises(ConfigError, match=r"^motion_lead_s=0.02 is shorter than one "
                                           r"/joint_states period \(1/30 s\)"):

@@ -1,0 +1,107 @@
+"""The sim node's parameters, and the pacers it must not outrun (back-pressure)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from rosgraph_msgs.msg import Clock
+
+from craft_ros.catalog import resolve_objects
+from craft_ros.errors import ConfigError
+from craft_ros.types import Split
+from msgs_py import contract as c
+from msgs_py import messages as m
+from nodes.common import param
+from sim_bridge.world import CameraConfig
+
+
+@dataclass(frozen=True)
+class SimNodeConfig:
+    """Parameters of the sim node."""
+
+    seed: int = param(0, "scene seed of the next /sim/reset", lo=0, live=True)
+    split: Split = param(Split.TRAIN, "object split of the next /sim/reset", live=True)
+    objects: tuple[str, ...] = param(
+        (), "scene pool of catalog object names; empty = every seen object")
+    targets: tuple[str, ...] = param((), "target candidates; empty = the pool")
+    physics_hz: int = param(240, "physics steps per sim second", lo=1, hi=10_000)
+    joint_state_hz: int = param(120, "/joint_states rate (Hz); must divide physics_hz",
+                                lo=1, hi=10_000)
+    clock_hz: int = param(0, "/clock rate (Hz); 0 = every physics step; must divide physics_hz",
+                          lo=0, hi=10_000)
+    camera_hz: int = param(30, "camera frame rate (Hz); must divide physics_hz", lo=1, hi=1000)
+    cameras_enabled: bool = param(True, "render and publish the cameras")
+    cameras: tuple[str, ...] = param(("table", "wrist"),
+                                     "which cameras render when enabled (table, wrist)")
+    image_width: int = param(128, "camera image width (px)", lo=1, hi=4096)
+    image_height: int = param(128, "camera image height (px)", lo=1, hi=4096)
+    fov_deg: float = param(60.0, "vertical field of view of both cameras (deg)", lo=1.0, hi=179.0)
+    shadows: bool = param(False, "render shadows")
+    real_time_factor: float = param(0.0, "sim seconds per wall second; 0 = as fast as possible",
+                                    lo=0.0)
+    recorder_lead_s: float = param(
+        0.25, "never run more sim seconds ahead of a live recorder; 0 = don't wait", lo=0.0)
+    policy_lead_s: float = param(
+        0.05, "nor ahead of a live policy (closed-loop lockstep); 0 = don't wait", lo=0.0)
+    motion_lead_s: float = param(
+        0.02, "nor ahead of a motion node watching its trajectory; 0 = don't wait", lo=0.0)
+    recorder_timeout_s: float = param(
+        2.0, "wall seconds of pacer silence before running free", lo=0.0)
+
+    def __post_init__(self) -> None:
+        if self.seed < 0:
+            raise ConfigError(f"seed must be >= 0, got {self.seed}")
+        for name in ("physics_hz", "joint_state_hz", "camera_hz"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("joint_state_hz", "camera_hz", "clock_hz"):
+            if getattr(self, name) and self.physics_hz % getattr(self, name):
+                raise ConfigError(
+                    f"{name}={getattr(self, name)} must divide physics_hz={self.physics_hz}")
+        leads = (self.recorder_lead_s, self.policy_lead_s, self.motion_lead_s)
+        if min(leads) < 0 or self.recorder_timeout_s <= 0:
+            raise ConfigError("need recorder_lead_s, policy_lead_s >= 0, recorder_timeout_s > 0")
+        # Each pacer reports the stamp of the last message it saw; a lead shorter than that
+        # message's period holds the sim before it publishes the next one: a deadlock.
+        clock_hz = self.clock_hz or self.physics_hz
+        for name, topic, hz in (("recorder_lead_s", "/clock", clock_hz),
+                                ("policy_lead_s", "/clock", clock_hz),
+                                ("motion_lead_s", "/joint_states", self.joint_state_hz)):
+            lead = getattr(self, name)
+            if 0 < lead < 1.0 / hz:
+                raise ConfigError(f"{name}={lead:g} is shorter than one {topic} period "
+                                  f"(1/{hz} s): the sim would wait for a message it holds back")
+        if self.real_time_factor < 0:
+            raise ConfigError(f"real_time_factor must be >= 0, got {self.real_time_factor}")
+        resolve_objects(self.objects)  # unknown names raise ConfigError
+        resolve_objects(self.targets)
+        CameraConfig(self.image_width, self.image_height, self.fov_deg)
+        unknown = [cam for cam in self.cameras if cam not in c.CAMERAS]
+        if unknown:
+            raise ConfigError(f"unknown camera(s) {', '.join(unknown)} "
+                              f"(known: {', '.join(c.CAMERAS)})")
+
+    @property
+    def camera(self) -> CameraConfig:
+        """Camera configuration of both cameras."""
+        return CameraConfig(self.image_width, self.image_height, self.fov_deg)
+
+
+@dataclass
+class Pacer:
+    """A node the sim must not outrun: the sim time it has reached, and when it said so."""
+
+    topic: str
+    lead_ns: int
+    progress_ns: int = -1  # -1: not heard from (or gone silent)
+    wall: float = 0.0
+
+    def on_progress(self, msg: Clock) -> None:
+        t = m.from_time(msg.clock)
+        self.progress_ns = -1 if t == 0 else max(self.progress_ns, t)  # 0: released
+        self.wall = time.monotonic()
+
+    def behind(self, now_ns: int) -> bool:
+        """Whether the sim at now_ns is more than the lead ahead of this live pacer."""
+        return self.progress_ns >= 0 and now_ns - self.progress_ns > self.lead_ns
