@@ -7,7 +7,7 @@ Inputs are what a real robot offers, never ground truth. Two kinds of checkpoint
   rate) it predicts a chunk of future TCP poses; chunks are temporally ensembled
   (craft_ros.ensemble) and the next `horizon` ensembled poses are commanded as one joint
   trajectory (IK from the current joints). A gripper change holds the arm until the fingers
-  settle, as the training data does.
+  settle, as the training data does. The control math is craft_ros.chunk_control.
 - vision: both cameras' RGB, joints and TCP pose; commands the pose at the end of the chunk.
 It acts only while an episode runs (/craft/episode begin .. end) and tells the sim after each
 tick that it may go on (closed-loop lockstep).
@@ -28,11 +28,12 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 
+from craft_ros.chunk_control import chunk_pose, state_command
 from craft_ros.codec import CodecError
-from craft_ros.ensemble import GripperWait, TemporalEnsembler, gripper_decision
+from craft_ros.ensemble import GripperWait, TemporalEnsembler
 from craft_ros.episode import EpisodeEvent, EpisodeMessage
 from craft_ros.errors import ConfigError, CraftError
-from craft_ros.geometry import Pose, matrix_to_quat, quat_to_matrix
+from craft_ros.geometry import Pose
 from craft_ros.kinematics import Q_MAX, Q_MIN, IKError, IKOptions, solve_ik
 from craft_ros.observation import TargetTracker, state_observation
 from craft_ros.trajectory import JointTrajectory
@@ -42,16 +43,6 @@ from msgs_py.messages import image_array, to_time
 from nodes.arm import trajectory_msg
 from nodes.common import LoopNode, declare_config, main_for, publisher, subscription
 from nodes.poses import pose_of
-
-
-def rotvec_matrix(r: np.ndarray) -> np.ndarray:
-    """Rotation matrix of an axis-angle vector."""
-    angle = float(np.linalg.norm(r))
-    if angle < 1e-12:
-        return np.eye(3)
-    k = r / angle
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(angle) * kx + (1 - np.cos(angle)) * kx @ kx
 
 
 @dataclass(frozen=True)
@@ -205,33 +196,18 @@ class PolicyNode(LoopNode):
         chunk = self.state_policy.act(obs, self.instruction)
         k = self._k
         self._k += 1
-        self.ensembler.add(k, self.ee.position, self.ee.orientation, chunk)
-        nxt = self.ensembler.target(k + 1)
-        assert nxt is not None
-        want_open = gripper_decision(is_open, nxt.p_open, band=0.05)
-        if want_open != is_open:
-            self.command_gripper(want_open)
+        cmd = state_command(self.ensembler, k, self.ee, chunk, is_open, q[:7],
+                            self.config.horizon, self.rng, self.ik)
+        if cmd.gripper_open is not None:
+            self.command_gripper(cmd.gripper_open)
             self.hold(q[:7])
             self.wait.start(now, width)
-            self.ensembler.clear()
             self.steps += 1
             return
-        poses = [t for j in range(1, max(1, self.config.horizon) + 1)
-                 if (t := self.ensembler.target(k + j)) is not None]
-        seed = np.clip(q[:7], Q_MIN, Q_MAX)
-        waypoints = []
-        for t in poses:
-            try:
-                seed = solve_ik(Pose(tuple(float(v) for v in t.position),  # type: ignore[arg-type]
-                                     tuple(float(v) for v in t.quat)),  # type: ignore[arg-type]
-                                seed, self.rng, self.ik)
-            except IKError:
-                break
-            waypoints.append(seed)
-        if waypoints:
+        if cmd.waypoints:
             dt = 1.0 / self.config.rate_hz
-            times = np.arange(len(waypoints) + 1, dtype=np.float64) * dt
-            traj = JointTrajectory(c.ARM_JOINTS, times, np.vstack([q[:7], *waypoints]))
+            times = np.arange(len(cmd.waypoints) + 1, dtype=np.float64) * dt
+            traj = JointTrajectory(c.ARM_JOINTS, times, np.vstack([q[:7], *cmd.waypoints]))
             self.pub_traj.publish(trajectory_msg(traj, now))
         self.steps += 1
 
@@ -250,15 +226,7 @@ class PolicyNode(LoopNode):
         chunk = self.policy.act(image_array(self.images["table"]),
                                 image_array(self.images["wrist"]), proprio, self.instruction)
         n = len(chunk) if self.config.horizon == 0 else min(self.config.horizon, len(chunk))
-        d = np.sum(chunk[:n, :3], axis=0)
-        norm = float(np.linalg.norm(d))
-        if norm > self.config.max_step_m:
-            d *= self.config.max_step_m / norm
-        rot = np.eye(3)
-        for r in chunk[:n, 3:6]:
-            rot = rotvec_matrix(np.asarray(r, np.float64)) @ rot
-        target = Pose(tuple(float(v) for v in np.asarray(self.ee.position) + d),  # type: ignore[arg-type]
-                      matrix_to_quat(rot @ quat_to_matrix(self.ee.orientation)))
+        target = chunk_pose(self.ee, chunk, n, self.config.max_step_m)
         q0 = np.clip(np.asarray(proprio[:7], np.float64), Q_MIN, Q_MAX)
         try:
             q = solve_ik(target, q0, self.rng, self.ik)
