@@ -20,9 +20,8 @@ from __future__ import annotations
 import os
 import socket
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from functools import partial
-from pathlib import Path
 from typing import Any
 
 from rclpy.node import Node
@@ -31,9 +30,9 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from craft_ros.bags.errors import BagError
-from craft_ros.bags.layout import list_bags, mark_interrupted
+from craft_ros.bags.layout import open_out_dir
 from craft_ros.bags.reader import STAMPED_TYPES, cdr_stamp_ns
-from craft_ros.bags.writer import Compression, EpisodeBagWriter, log_time_ns
+from craft_ros.bags.writer import EpisodeBagWriter, log_time_ns
 from craft_ros.codec import CodecError
 from craft_ros.episode import (
     BagStatus,
@@ -45,44 +44,17 @@ from craft_ros.episode import (
     RecorderStatus,
     segments_from_transitions,
 )
-from craft_ros.errors import ConfigError
 from craft_ros.types import Stage
 from msgs_py import contract as c
 from msgs_py.messages import msg_class, to_time
 from nodes.common import (
     declare_config,
     main_for,
-    param,
     publish_message,
     publisher,
     qos_profile,
 )
-
-
-@dataclass(frozen=True)
-class RecorderConfig:
-    """Parameters of the recorder node."""
-
-    out_dir: str = "bags"
-    topics: tuple[str, ...] = ()  # empty = every recorded contract topic
-    compression: Compression = param(Compression.ZSTD, "MCAP chunk compression of each bag")
-    progress_period_s: float = 0.02
-    index: bool = param(True, "append each closed bag to out_dir/episodes.jsonl (off on a Ray "
-                              "cluster: the head writes the index of a shared directory)")
-
-    def __post_init__(self) -> None:
-        unknown = [t for t in self.topics if t not in c.TOPICS_BY_NAME]
-        if unknown:
-            raise ConfigError(f"topics not in the contract: {', '.join(unknown)}")
-        if self.progress_period_s <= 0:
-            raise ConfigError(f"progress_period_s must be > 0, got {self.progress_period_s}")
-
-    @property
-    def recorded(self) -> tuple[c.Topic, ...]:
-        """Topics to record; /craft/episode and /craft/stage are always among them."""
-        names = self.topics or tuple(t.name for t in c.RECORDED_TOPICS)
-        names = tuple(dict.fromkeys((*names, c.EPISODE.name, c.STAGE.name)))
-        return tuple(c.TOPICS_BY_NAME[n] for n in names)
+from nodes.recorder_config import RecorderConfig
 
 
 class RecorderNode(Node):
@@ -91,19 +63,9 @@ class RecorderNode(Node):
     def __init__(self) -> None:
         super().__init__("recorder")
         self.config = declare_config(self, RecorderConfig)
-        self.out_dir = Path(self.config.out_dir).expanduser().resolve()
-        try:
-            self.out_dir.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise ConfigError(f"cannot create out_dir {self.out_dir}: {e.strerror}") from None
-        if not os.access(self.out_dir, os.W_OK):
-            raise ConfigError(f"out_dir {self.out_dir} is not writable")
-        for bag in list_bags(self.out_dir):
-            try:
-                if mark_interrupted(bag, "recorder died while writing") is not None:
-                    self.get_logger().warning(f"{bag.name}: marked incomplete (writer died)")
-            except OSError as e:  # a full disk: still RECORDING with no live writer = incomplete
-                self.get_logger().warning(f"{bag.name}: cannot mark incomplete: {e.strerror}")
+        self.out_dir, warnings = open_out_dir(self.config.out_dir)
+        for warning in warnings:
+            self.get_logger().warning(warning)
         self.topics = self.config.recorded
         self.writer: EpisodeBagWriter | None = None
         self._latched: dict[str, bytes] = {}

@@ -10,6 +10,7 @@ from pathlib import Path
 from craft_ros.atomic import write_json_atomic
 from craft_ros.bags.errors import BagError
 from craft_ros.episode import BagStatus, EpisodeError, EpisodeSummary
+from craft_ros.errors import ConfigError
 
 SIDECAR = "craft_episode.json"  # inside each bag directory: status + summary
 INDEX = "episodes.jsonl"  # in the output directory: one line per finished episode
@@ -85,3 +86,24 @@ def mark_interrupted(bag: Path, reason: str, sole_writer: bool = False) -> Episo
                                   summary.end_ns, BagStatus.INCOMPLETE, interrupted=reason)
     write_sidecar(bag, marked)
     return marked
+
+
+def open_out_dir(out_dir: str) -> tuple[Path, list[str]]:
+    """A recorder's output directory, made if need be and checked writable (ConfigError if
+    not), with every bag left RECORDING by a dead writer marked incomplete; the directory and
+    one warning per bag marked (or that could not be)."""
+    path = Path(out_dir).expanduser().resolve()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ConfigError(f"cannot create out_dir {path}: {e.strerror}") from None
+    if not os.access(path, os.W_OK):
+        raise ConfigError(f"out_dir {path} is not writable")
+    warnings = []
+    for bag in list_bags(path):
+        try:
+            if mark_interrupted(bag, "recorder died while writing") is not None:
+                warnings.append(f"{bag.name}: marked incomplete (writer died)")
+        except OSError as e:  # a full disk: still RECORDING with no live writer = incomplete
+            warnings.append(f"{bag.name}: cannot mark incomplete: {e.strerror}")
+    return path, warnings
