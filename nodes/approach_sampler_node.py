@@ -34,16 +34,9 @@ from craft_ros.grasp_planning import GraspSelection
 from craft_ros.perception import DetectionReport
 from msgs_py import contract as c
 from nodes.arm import ArmInterface
-from nodes.common import (
-    LoopNode,
-    declare_config,
-    main_for,
-    message_subscription,
-    param,
-    publish_message,
-    publisher,
-)
+from nodes.common import LoopNode, main_for, message_subscription, publish_message, publisher
 from nodes.depth_scene import DepthScene
+from nodes.parameters import declare_config, param
 
 
 @dataclass(frozen=True)

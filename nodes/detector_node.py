@@ -25,7 +25,8 @@ from craft_ros.perception import (
 from msgs_py import contract as c
 from msgs_py.messages import header
 from nodes.camera import CameraView
-from nodes.common import LoopNode, declare_config, main_for, param, publisher, subscription
+from nodes.common import LoopNode, main_for, publisher, subscription
+from nodes.parameters import declare_config, param
 
 
 @dataclass(frozen=True)

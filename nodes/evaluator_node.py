@@ -17,8 +17,9 @@ import sys
 from craft_ros.task import EvaluatorConfig
 from craft_ros.types import Stage
 from msgs_py import contract as c
-from nodes.common import LoopNode, declare_config, main_for
+from nodes.common import LoopNode, main_for
 from nodes.eval_flow import EvalFlow
+from nodes.parameters import declare_config
 from nodes.poses import LatestPose
 from nodes.scene_sources import GroundTruthScene
 from nodes.seed_queue import SeedQueueClient

@@ -23,15 +23,8 @@ from craft_ros.motion import GraspRequest, GraspStatus, MotionState
 from craft_ros.planning import Limits, load_timing, plan_cartesian, smooth_time_parameterize
 from msgs_py import contract as c
 from nodes.arm import ArmInterface
-from nodes.common import (
-    LoopNode,
-    declare_config,
-    main_for,
-    message_subscription,
-    param,
-    publish_message,
-    publisher,
-)
+from nodes.common import LoopNode, main_for, message_subscription, publish_message, publisher
+from nodes.parameters import declare_config, param
 from nodes.scene_sources import GroundTruthScene
 
 

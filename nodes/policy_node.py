@@ -41,7 +41,8 @@ from msgs_py import contract as c
 from msgs_py.contract import GRIPPER_CLOSED_WIDTH, GRIPPER_OPEN_WIDTH
 from msgs_py.messages import image_array, to_time
 from nodes.arm import trajectory_msg
-from nodes.common import LoopNode, declare_config, main_for, publisher, subscription
+from nodes.common import LoopNode, main_for, publisher, subscription
+from nodes.parameters import declare_config
 from nodes.poses import pose_of
 
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from craft_ros.bags.writer import Compression
 from craft_ros.errors import ConfigError
 from msgs_py import contract as c
-from nodes.common import param
+from nodes.parameters import param
 
 
 @dataclass(frozen=True)

@@ -47,13 +47,8 @@ from craft_ros.episode import (
 from craft_ros.types import Stage
 from msgs_py import contract as c
 from msgs_py.messages import msg_class, to_time
-from nodes.common import (
-    declare_config,
-    main_for,
-    publish_message,
-    publisher,
-    qos_profile,
-)
+from nodes.common import main_for, publish_message, publisher, qos_profile
+from nodes.parameters import declare_config
 from nodes.recorder_config import RecorderConfig
 
 

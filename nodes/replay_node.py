@@ -30,14 +30,8 @@ from craft_ros.episode import EpisodeEvent, EpisodeMessage, RecorderState, Recor
 from craft_ros.errors import ConfigError
 from msgs_py import contract as c
 from msgs_py.messages import from_time, msg_class
-from nodes.common import (
-    declare_config,
-    main_for,
-    message_subscription,
-    param,
-    qos_profile,
-    subscription,
-)
+from nodes.common import main_for, message_subscription, qos_profile, subscription
+from nodes.parameters import declare_config, param
 
 RECORDER_SILENT_S = 2.0  # a recorder this long without progress is taken to be gone
 EVENT_TIMEOUT_S = 30.0  # at most this long for a recorder to take an episode event

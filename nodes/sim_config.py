@@ -12,7 +12,7 @@ from craft_ros.errors import ConfigError
 from craft_ros.types import Split
 from msgs_py import contract as c
 from msgs_py import messages as m
-from nodes.common import param
+from nodes.parameters import param
 from sim_bridge.world import CameraConfig
 
 

@@ -27,7 +27,8 @@ from craft_ros.trajectory import JointTrajectory, TrajectoryError
 from craft_ros.types import Split
 from msgs_py import contract as c
 from msgs_py import messages as m
-from nodes.common import declare_config, main_for, publisher, qos_profile, subscription
+from nodes.common import main_for, publisher, qos_profile, subscription
+from nodes.parameters import declare_config
 from nodes.poses import pose_stamped
 from nodes.sim_config import Pacer, SimNodeConfig
 from nodes.sim_messages import object_markers, timing_diagnostics, to_trajectory

@@ -26,9 +26,10 @@ from craft_ros.task import Counts, EpisodeIds, TaskManagerConfig, scene_seeds
 from craft_ros.types import EpisodeKind, Stage
 from msgs_py import contract as c
 from nodes.approach_client import ApproachClient
-from nodes.common import LoopNode, declare_config, main_for
+from nodes.common import LoopNode, main_for
 from nodes.full_flow import FullFlow
 from nodes.grasp_client import GraspClient
+from nodes.parameters import declare_config
 from nodes.poses import LatestPose
 from nodes.scene_sources import GroundTruthScene
 from nodes.seed_queue import SeedQueueClient

@@ -13,7 +13,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from craft_ros.errors import ConfigError
-from nodes.common import declare_config, param
+from nodes.parameters import declare_config, param
 
 
 class Colour(enum.StrEnum):
