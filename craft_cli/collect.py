@@ -171,13 +171,19 @@ def _episodes(out: Path) -> list[dict[str, Any]]:
     return rows
 
 
+def _complete(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [r for r in rows if r.get("status") == BagStatus.COMPLETE.value]
+
+
 def _progress(rows: list[dict[str, Any]], total: int, t0: float, echo: TextIO,
-              last: list[str], suffix: str = "") -> None:
-    done = [r for r in rows if r.get("status") == BagStatus.COMPLETE.value]
+              last: list[str], suffix: str = "", before: int = 0) -> None:
+    """One progress line: done of total (both counting what was done `before` this run
+    started, e.g. on --resume), successes, and this run's own rate."""
+    done = _complete(rows)
     ok = sum(1 for r in done if r.get("success"))
     width = 30
     filled = int(width * min(len(done), total) / total)
-    rate = len(done) / max(1e-9, (time.monotonic() - t0) / 60)
+    rate = (len(done) - before) / max(1e-9, (time.monotonic() - t0) / 60)
     eta = (total - len(done)) / rate if rate > 0 else float("inf")
     pct = f"{100 * ok / len(done):.0f}%" if done else "-"
     line = (f"[{'#' * filled}{'.' * (width - filled)}] {len(done)}/{total} episodes, "
@@ -217,6 +223,7 @@ def run_workers(launchers: list[Launcher], out: Path, total: int, echo: TextIO,
     main = threading.current_thread() is threading.main_thread()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in STOP_SIGNALS} if main else {}
     t0 = time.monotonic()
+    before = len(_complete(count())) if total else 0
     exits: dict[int, ExitReason] = {}
     last: list[str] = []
     live = list(launchers)
@@ -237,7 +244,7 @@ def run_workers(launchers: list[Launcher], out: Path, total: int, echo: TextIO,
                         live[w] = replacement
             if total > 0:
                 with contextlib.suppress(OSError, ValueError):  # the terminal may be gone
-                    _progress(count(), total, t0, echo, last)
+                    _progress(count(), total, t0, echo, last, before=before)
             stop.wait(0.5)
     finally:
         for w, launcher in enumerate(live):

@@ -39,6 +39,7 @@ from craft_cli.collect import (
     CollectError,
     Collection,
     Restart,
+    _complete,
     _episodes,
     _progress,
     run_workers,
@@ -510,6 +511,7 @@ def _drive(ray: Any, run: ClusterRun, queue: Any, workers: list[Any], slots: lis
     lost: list[str] = []
     last: list[str] = []
     state: dict[str, Any] = {}
+    before = len(_complete(rows()))  # --resume: what earlier runs finished
     try:
         while futures and not stop.is_set():
             ready, _ = ray.wait(list(futures), num_returns=len(futures), timeout=0.5)
@@ -535,8 +537,8 @@ def _drive(ray: Any, run: ClusterRun, queue: Any, workers: list[Any], slots: lis
             with contextlib.suppress(Exception):
                 state = ray.get(queue.state.remote(), timeout=10)
             with contextlib.suppress(OSError, ValueError):
-                _progress(rows(), plan.need, run.t0, echo, last,
-                          suffix=_node_rates(state, run.t0))
+                _progress(rows(), plan.need + before, run.t0, echo, last,
+                          suffix=_node_rates(state, run.t0), before=before)
     finally:
         if futures:  # Ctrl-C or an error: every actor stops its graph, finished bags stay
             with contextlib.suppress(Exception):
