@@ -59,6 +59,7 @@ class ExperimentConfig:
     train_seeds: tuple[int, ...] = (0,)
     policy: str = "state"  # state (the CPU default) or vision
     train_steps: int = 6000  # state policy: optimiser steps, the same for every arm
+    srp_tail_min: int = 0  # state policy: StepConfig.srp_tail_min, the same for every arm
     epochs: int = 10  # vision policy
     batch_size: int = 64  # vision policy (the state policy uses its own default, 256)
     lr: float = 1e-3
@@ -82,6 +83,8 @@ class ExperimentConfig:
         self.design()  # validates the arms
         if self.epochs < 1 or self.eval_trials < 1 or self.workers < 1 or self.train_steps < 1:
             raise ConfigError("need epochs, train_steps, eval_trials and workers >= 1")
+        if self.srp_tail_min < 0:
+            raise ConfigError(f"srp_tail_min must be >= 0, got {self.srp_tail_min}")
         if not self.train_seeds or len(set(self.train_seeds)) != len(self.train_seeds):
             raise ConfigError(f"train_seeds must be distinct, got {list(self.train_seeds)}")
         if self.policy not in ("state", "vision"):
@@ -157,6 +160,7 @@ def run_experiment(config: ExperimentConfig, out: Path,
     from craft_ros.grasp_planning import GraspSelection
     from craft_ros.mixing.cache import build_cache
     from craft_ros.mixing.mix import plan_mix, write_mix
+    from craft_ros.mixing.states import StepConfig
     from policies.state_train import StateTrainConfig, train_state
     from policies.train import train
 
@@ -209,6 +213,7 @@ def run_experiment(config: ExperimentConfig, out: Path,
                 if config.policy == "state":
                     train_state(mix_dir, run_dir,
                                 StateTrainConfig(steps=config.train_steps, seed=seed),
+                                StepConfig(srp_tail_min=config.srp_tail_min),
                                 resume=run_dir.exists(), progress=lambda line: _log(echo, line),
                                 show_bar=False, episode_store=store)
                 else:

@@ -30,6 +30,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "proprioception, CNNs")
     p.add_argument("--steps", type=int, default=6000,
                    help="state policy: optimiser steps (the same for every arm; default 6000)")
+    p.add_argument("--srp-tail-min", type=int, default=0, metavar="K",
+                   help="state policy: leave out the SRP-only episodes' steps with fewer than K "
+                        "of their chunk labels inside the episode (their arrival at g_app); "
+                        "default 0 keeps them")
     p.set_defaults(func=run)
 
 
@@ -63,11 +67,13 @@ def run_state(args: argparse.Namespace) -> int:
     """Train the state + detection policy."""
     import sys
 
+    from craft_ros.mixing.states import StepConfig
     from policies.state_train import StateTrainConfig, train_state
 
     cfg = StateTrainConfig(steps=args.steps, seed=args.seed or 0,
                            batch_size=args.batch_size or 256, lr=args.lr or 1e-3)
-    result = train_state(args.mix, args.out, cfg, resume=args.resume,
+    result = train_state(args.mix, args.out, cfg, StepConfig(srp_tail_min=args.srp_tail_min),
+                         resume=args.resume,
                          progress=lambda line: print(line, file=sys.stderr, flush=True))
     val = "-" if result.val_loss is None else f"{result.val_loss:.4f}"
     print(f"trained {result.steps} steps in {result.wall_seconds:.1f} s on {result.train_steps} "

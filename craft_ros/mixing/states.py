@@ -31,6 +31,7 @@ from craft_ros.mixing.episodes import Trajectory
 from craft_ros.observation import TargetTracker, gripper_open_command, state_observation
 from craft_ros.perception import ColourGeometryDetector, Detection, TargetDetector
 from craft_ros.rotations import quat_angle, quat_conjugate, quat_multiply, quat_to_rotvec
+from craft_ros.types import EpisodeKind
 from msgs_py.contract import GRIPPER_OPEN_WIDTH
 
 F64 = NDArray[np.float64]
@@ -49,6 +50,9 @@ class StepConfig:
     chunk: int = 16  # future steps per label
     still_m: float = 0.0005
     still_deg: float = 0.25
+    # SRP-only episodes: leave out the steps with fewer of their chunk labels inside the
+    # episode (its arrival at g_app, where a full-stage demo goes on down); 0 keeps them all.
+    srp_tail_min: int = 0
 
     def __post_init__(self) -> None:
         if not 1 <= self.stride <= 30 or not 1 <= self.chunk <= 128:
@@ -56,6 +60,9 @@ class StepConfig:
                             f"and {self.chunk}")
         if self.still_m < 0 or self.still_deg < 0:
             raise StepError("still thresholds must be >= 0")
+        if not 0 <= self.srp_tail_min <= self.chunk:
+            raise StepError(f"need srp_tail_min in 0..chunk ({self.chunk}), "
+                            f"got {self.srp_tail_min}")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -66,7 +73,7 @@ class StepConfig:
         """Inverse of to_dict."""
         try:
             return StepConfig(int(d["stride"]), int(d["chunk"]), float(d["still_m"]),
-                              float(d["still_deg"]))
+                              float(d["still_deg"]), int(d.get("srp_tail_min", 0)))
         except (KeyError, TypeError, ValueError) as e:
             raise StepError(f"bad step config {d!r}: {e}") from None
 
@@ -137,6 +144,14 @@ def chunk_labels(pos: F64, quat: F64, grip_open: NDArray[np.bool_], steps: NDArr
     return np.concatenate([dpos, drot, grip], axis=-1).astype(np.float32), mask
 
 
+def outside_tail(mask: NDArray[np.bool_], kind: EpisodeKind, tail_min: int) -> NDArray[np.bool_]:
+    """Steps to keep under StepConfig.srp_tail_min: all of them but in an SRP-only episode,
+    where a step needs at least tail_min of its chunk labels inside the episode."""
+    if kind is not EpisodeKind.SRP or tail_min <= 0:
+        return np.ones(len(mask), np.bool_)
+    return np.asarray(mask.sum(axis=1) >= tail_min, np.bool_)
+
+
 def detect_targets(traj: Trajectory, frames: NDArray[np.int64],
                    detector: TargetDetector | None = None) -> list[F64 | None]:
     """Detector result (object centre estimate or None) in the table frame of each step."""
@@ -165,6 +180,7 @@ def episode_steps(traj: Trajectory, config: StepConfig,
     targets = [tracker.update(d, bool(grip[f]))
                for f, d in zip(steps, detect_targets(traj, steps, detector), strict=True)]
     seen = np.array([t is not None for t in targets], np.bool_)
+    seen &= outside_tail(mask, traj.summary.kind, config.srp_tail_min)
     if not seen.any():
         raise StepError(f"{traj.bag}: the detector never found {traj.summary.target}")
     tgt = np.array([t if t is not None else np.full(3, np.nan) for t in targets])

@@ -6,7 +6,15 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from craft_ros.mixing.states import StepConfig, StepError, acting_frames, chunk_labels, step_frames
+from craft_ros.mixing.states import (
+    StepConfig,
+    StepError,
+    acting_frames,
+    chunk_labels,
+    outside_tail,
+    step_frames,
+)
+from craft_ros.types import EpisodeKind
 
 
 def straight_line_with_pause() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -60,3 +68,24 @@ def test_rotation_labels_are_rotation_vectors() -> None:
 def test_bad_config() -> None:
     with pytest.raises(StepError, match="stride"):
         StepConfig(stride=0)
+
+
+def test_srp_tail_leaves_out_only_an_srp_episodes_arrival_steps() -> None:
+    n, chunk = 10, 4
+    pos = np.stack([np.arange(n) * 0.01, np.zeros(n), np.zeros(n)], axis=1)
+    quat = np.tile([0, 0, 0, 1.0], (n, 1))
+    _, mask = chunk_labels(pos, quat, np.ones(n, bool), np.arange(n), chunk)
+    keep = outside_tail(mask, EpisodeKind.SRP, 3)
+    # Step k has min(chunk, n - 1 - k) labels inside: the last three steps have 2, 1 and 0.
+    assert keep.tolist() == [True] * 7 + [False] * 3
+    assert outside_tail(mask, EpisodeKind.FULL, 3).all()  # a demo goes on past g_app
+    assert outside_tail(mask, EpisodeKind.SRP, 0).all()
+
+
+def test_srp_tail_is_validated_and_old_step_configs_load() -> None:
+    with pytest.raises(StepError, match=r"srp_tail_min in 0..chunk \(16\), got 17"):
+        StepConfig(srp_tail_min=17)
+    old = {"stride": 3, "chunk": 16, "still_m": 0.0005, "still_deg": 0.25}  # a checkpoint's
+    assert StepConfig.from_dict(old) == StepConfig()
+    cfg = StepConfig(srp_tail_min=8)
+    assert StepConfig.from_dict(cfg.to_dict()) == cfg
