@@ -7,6 +7,7 @@ when it exists (planning then takes no sim time) and skipped otherwise.
 from __future__ import annotations
 
 import contextlib
+import time
 from collections.abc import Callable, Iterator
 
 import numpy as np
@@ -26,6 +27,7 @@ from nodes.common import LoopNode, NodeTimeoutError, publisher, subscription
 
 FloatArray = NDArray[np.float64]
 LIMIT_SLACK = 0.03  # rad: measured joints this close outside the limits count as at the limit
+PROGRESS_HEARTBEAT_S = 0.5  # wall s; well inside the sim's 2 s pacer-silence limit
 
 
 def trajectory_msg(traj: JointTrajectory, start_ns: int) -> JointTrajectoryMsg:
@@ -157,12 +159,15 @@ class ArmInterface:
     def paced_wait(self, done: Callable[[], bool], timeout_s: float, what: str) -> None:
         """Wait for done() while pacing the sim: it never runs more than its motion lead past
         the last joint state seen here, so the wait ends at the same step in every run."""
-        sent = -1
+        sent, sent_at = -1, 0.0
 
         def check() -> bool:
-            nonlocal sent
-            if self.stamp_ns != sent:  # once per new joint state: the sim only needs news
-                sent = self.stamp_ns
+            nonlocal sent, sent_at
+            # Once per new joint state (the sim only needs news), and a heartbeat while the
+            # sim is held by someone else, so that it never takes this pacer for gone.
+            now = time.monotonic()
+            if self.stamp_ns != sent or now - sent_at > PROGRESS_HEARTBEAT_S:
+                sent, sent_at = self.stamp_ns, now
                 self.pub_progress.publish(Clock(clock=to_time(max(1, sent))))
             return done()
 

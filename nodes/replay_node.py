@@ -35,7 +35,7 @@ from nodes.parameters import declare_config, param
 
 RECORDER_SILENT_S = 2.0  # a recorder this long without progress is taken to be gone
 EVENT_TIMEOUT_S = 30.0  # at most this long for a recorder to take an episode event
-ACK_TIMEOUT_S = 10.0  # at most this long for subscribers to acknowledge the tail
+ACK_TIMEOUT_S = 10.0  # at most this long, in all, for subscribers to acknowledge the tail
 
 
 @dataclass(frozen=True)
@@ -142,9 +142,14 @@ class ReplayNode(Node):
             self.replay_once(executor)
             if not self.config.loop:
                 break
-        # Reliable subscribers fetch the tail before the publishers go away.
+        # Reliable subscribers fetch the tail before the publishers go away (one deadline
+        # for all of them; none after Ctrl-C).
+        deadline = time.monotonic() + ACK_TIMEOUT_S
         for pub in self.publishers_by_topic.values():
-            pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+            left = deadline - time.monotonic()
+            if left <= 0 or not self.context.ok():
+                break
+            pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
         self.get_logger().info(f"replayed {self.published} messages from {self.bag}")
 
     def replay_once(self, executor: SingleThreadedExecutor) -> None:

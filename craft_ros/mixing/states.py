@@ -180,9 +180,9 @@ def episode_steps(traj: Trajectory, config: StepConfig,
     targets = [tracker.update(d, bool(grip[f]))
                for f, d in zip(steps, detect_targets(traj, steps, detector), strict=True)]
     seen = np.array([t is not None for t in targets], np.bool_)
-    seen &= outside_tail(mask, traj.summary.kind, config.srp_tail_min)
     if not seen.any():
         raise StepError(f"{traj.bag}: the detector never found {traj.summary.target}")
+    seen &= outside_tail(mask, traj.summary.kind, config.srp_tail_min)
     tgt = np.array([t if t is not None else np.full(3, np.nan) for t in targets])
     obs = state_observation(traj.ee_pos[steps], traj.ee_quat[steps], grip[steps], tgt)
     still = 1.0 - float(keep[:-1].mean()) if len(keep) > 1 else 0.0
