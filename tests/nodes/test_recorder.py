@@ -115,7 +115,8 @@ def test_sigkill_mid_episode_keeps_earlier_bags_and_marks_the_interrupted_one(
     assert left.span_s >= 0.4, left
     # The restarted recorder records the next episode normally.
     task.full_episode("ep_3", srp=0.5, pip=0.5, after=0.5)
-    assert verify_bag(bags / "ep_3").ok
+    third = verify_bag(bags / "ep_3")
+    assert third.ok, third.problems
 
 
 def test_refuses_to_overwrite_an_existing_bag(launch, probe_factory, tmp_path):
