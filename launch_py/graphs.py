@@ -79,26 +79,29 @@ def eval_graph(out_dir: str = "bags", checkpoint: str = "", policy_kind: str = "
     Only what the policy consumes is rendered: a state policy needs the table camera for the
     detector, at detect_hz (the target stands still until grasped, and the policy holds the
     latest estimate); a vision policy both cameras at 30 Hz. The sim never runs
-    more than one policy step ahead of the policy (lockstep).
+    past a policy step before the policy has acted on it (lockstep).
     """
     seed = int(evaluator.get("first_seed", 0))  # type: ignore[call-overload]
     record = bool(evaluator.get("record", True))
     near = evaluator.get("init") == "near"
     state = policy_kind == "state"
     sim = sim_graph().nodes[0]
-    # One policy period plus a clock tick: a policy timer due just after a tick fires on the
-    # next one, and the sim must be allowed to publish it.
-    clock_hz = 240
+    joint_hz = 120  # the sim's default
     sim_params: dict[str, object] = {}
     if state:
-        sim_params |= {"cameras": ["table"], "camera_hz": detect_hz}
+        # The sim holds at each table frame until the detector has reported it.
+        sim_params |= {"cameras": ["table"], "camera_hz": detect_hz,
+                       "detector_lead_s": round(1.0 / detect_hz, 9)}
     if not near:
         # Nothing watches trajectories step by step (near init's planner does): state and
         # clock at 30 Hz do, three ticks per 10 Hz policy step; the evaluator paces on them.
-        clock_hz = 30
-        sim_params |= {"clock_hz": clock_hz, "joint_state_hz": clock_hz,
-                       "motion_lead_s": round(1.0 / clock_hz + 1 / 240, 6)}
-    sim_params["policy_lead_s"] = round(1.0 / rate_hz + 1.0 / clock_hz + 1 / 240, 6)
+        joint_hz = 30
+        sim_params |= {"clock_hz": joint_hz, "joint_state_hz": joint_hz,
+                       "motion_lead_s": round(1.0 / joint_hz, 9)}
+    # Lockstep: the sim holds at each policy step until the policy has acted on it. Off the
+    # joint-state grid the policy ticks on the first state past its step: one more period.
+    aligned = abs(joint_hz / rate_hz - round(joint_hz / rate_hz)) < 1e-9
+    sim_params["policy_lead_s"] = round(1.0 / rate_hz + (0 if aligned else 1.0 / joint_hz), 9)
     nodes = [NodeSpec(sim.module, sim.name, parameter_files=sim.parameter_files,
                       parameters=sim_params, use_sim_time=False)]
     if record:

@@ -133,8 +133,12 @@ STAGE = Topic("/craft/stage", "std_msgs/msg/String", LATCHED_QOS, Provider.CRAFT
 EPISODE = Topic("/craft/episode", "std_msgs/msg/String", EVENT_QOS, Provider.CRAFT,
                 "episode boundaries: JSON {event: begin|end, ...summary}")
 POLICY_PROGRESS = Topic("/craft/policy/progress", "rosgraph_msgs/msg/Clock", COMMAND_QOS,
-                        Provider.CRAFT, "sim time of the last step the policy acted on; the sim "
-                        "never runs more than policy_lead_s ahead of it", record=False)
+                        Provider.CRAFT, "stamp of the joint state the policy last acted on; the "
+                        "sim never runs more than policy_lead_s past it", record=False)
+DETECTOR_PROGRESS = Topic("/craft/detector/progress", "rosgraph_msgs/msg/Clock", COMMAND_QOS,
+                          Provider.CRAFT, "stamp of the table frame the detector last reported "
+                          "on; the sim never runs more than detector_lead_s past it",
+                          record=False)
 MOTION_PROGRESS = Topic("/craft/motion/progress", "rosgraph_msgs/msg/Clock", COMMAND_QOS,
                         Provider.CRAFT, "sim time a motion node has watched its trajectory up "
                         "to (time 0 releases the sim); completion is seen at the same step "
@@ -222,6 +226,7 @@ TOPICS: tuple[Topic, ...] = (
     RECORDER_STATUS,
     RECORDER_PROGRESS,
     POLICY_PROGRESS,
+    DETECTOR_PROGRESS,
     MOTION_PROGRESS,
     DIAGNOSTICS,
     SIM_SCENE,

@@ -156,9 +156,13 @@ class ArmInterface:
         self.paced_wait(lambda: self.stamp_ns >= end, 60.0 + 10 * seconds,
                         f"{seconds} s of sim time")
 
-    def paced_wait(self, done: Callable[[], bool], timeout_s: float, what: str) -> None:
+    def paced_wait(self, done: Callable[[], bool], timeout_s: float, what: str,
+                   hold: bool = False) -> None:
         """Wait for done() while pacing the sim: it never runs more than its motion lead past
-        the last joint state seen here, so the wait ends at the same step in every run."""
+        the last joint state seen here, so the wait ends at the same step in every run.
+
+        hold: keep pacing after done (the sim stops at its lead) for a hand_off to follow;
+        otherwise the sim is released."""
         sent, sent_at = -1, 0.0
 
         def check() -> bool:
@@ -173,13 +177,42 @@ class ArmInterface:
 
         try:
             self.node.spin_until(check, timeout_s, what)
-        finally:
-            self.pub_progress.publish(Clock(clock=to_time(0)))  # release the sim
+        except BaseException:
+            self.release()
+            raise
+        if not hold:
+            self.release()
 
-    def hand_off(self) -> None:
+    def release(self) -> None:
+        """Stop pacing the sim."""
+        self.pub_progress.publish(Clock(clock=to_time(0)))
+
+    def hand_off(self, after_ns: int | None = None) -> None:
         """Hold the sim before reporting a result, so that whatever the next node decides
-        happens at the same sim time in every run (it resumes when its motion starts)."""
-        self.pause(True)
+        happens at the same sim time in every run (it resumes when its motion starts).
+
+        after_ns (after a paced_wait with hold): pause exactly at the first joint state after
+        that stamp, where a sim whose motion lead is one joint-state period holds: the pause
+        then lands at the same step whatever the load. Without it the pause lands where the
+        sim is when it is served."""
+        if after_ns is None:
+            self.pause(True)
+            return
+        stamp = to_time(max(1, after_ns))
+        beat = 0.0
+
+        def arrived() -> bool:
+            nonlocal beat
+            if time.monotonic() - beat > PROGRESS_HEARTBEAT_S:
+                beat = time.monotonic()
+                self.pub_progress.publish(Clock(clock=stamp))
+            return self.stamp_ns > after_ns
+
+        try:
+            self.node.spin_until(arrived, 60.0, "the sim to reach its hold point")
+            self.pause(True)
+        finally:
+            self.release()
 
     def resume(self) -> None:
         """Let the sim run (after a hand-off, before waiting on sim time)."""

@@ -2,7 +2,8 @@
 
 Reads the table camera (RGB, depth, CameraInfo, extrinsics) and /craft/instruction; never
 /sim/... ground truth. For every table frame it publishes a DetectionReport on
-/craft/detection (found or the reason not), and the position on /craft/target when found.
+/craft/detection (found or the reason not), and the position on /craft/target when found;
+then the frame's stamp on /craft/detector/progress (a sim in lockstep waits for it).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import sys
 from dataclasses import dataclass
 
 from geometry_msgs.msg import PointStamped
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from craft_ros.catalog import CatalogObject
@@ -23,7 +25,7 @@ from craft_ros.perception import (
     target_from_instruction,
 )
 from msgs_py import contract as c
-from msgs_py.messages import header
+from msgs_py.messages import header, to_time
 from nodes.camera import CameraView
 from nodes.common import LoopNode, main_for, publisher, subscription
 from nodes.parameters import declare_config, param
@@ -63,6 +65,7 @@ class DetectorNode(LoopNode):
         subscription(self, c.INSTRUCTION, self.on_instruction)
         self.pub_report = publisher(self, c.DETECTION)
         self.pub_target = publisher(self, c.TARGET)
+        self.pub_progress = publisher(self, c.DETECTOR_PROGRESS)
 
     def on_instruction(self, msg: String) -> None:
         self.instruction = msg.data
@@ -75,6 +78,12 @@ class DetectorNode(LoopNode):
         if not cam.ready() or cam.stamp_ns == self._last or cam.stamp_ns != cam.depth_stamp_ns:
             return
         self._last = cam.stamp_ns
+        self.report()
+        self.pub_progress.publish(Clock(clock=to_time(cam.stamp_ns)))
+
+    def report(self) -> None:
+        """Detect the target in the current frame; publish the report (and the target)."""
+        cam = self.camera
         if self.target is None:
             reason = "no instruction yet" if not self.instruction else \
                 f"instruction names no known object: {self.instruction!r}"

@@ -50,14 +50,18 @@ class EvalFlow:
         cfg, arm, truth = self.cfg, self.arm, self.truth
         rng = stream_rng(seed, cfg.split, EVAL_STREAM)
         reset = self.sim.reset(seed, cfg.split)
-        self.sim.wait_settled(reset.settled_ns(cfg.settle_s))
+        near = cfg.init is Init.NEAR
+        # Random init: the sim stops right after the settled sample, at the same step in
+        # every run (near init moves the arm first, through the planner).
+        self.sim.wait_settled(reset.settled_ns(cfg.settle_s), hold=not near)
+        settled_ns = truth.stamp_ns
         target = reset.target
-        init = self.bring_near(target, rng) if cfg.init is Init.NEAR else cfg.init.value
+        init = self.bring_near(target, rng) if near else cfg.init.value
         summary = EpisodeSummary(episode_id(cfg.episode_prefix, cfg.split, seed),
                                  EpisodeKind.EVAL, seed, cfg.split, target,
                                  instruction_for(target, rng),
                                  info={"init": init, "policy": cfg.policy})
-        arm.hand_off()
+        arm.hand_off(None if near else settled_ns)
         wall0 = time.perf_counter()
         self.recorder.begin(summary)
         arm.resume()  # the policy takes over from here

@@ -9,8 +9,15 @@ Inputs are what a real robot offers, never ground truth. Two kinds of checkpoint
   trajectory (IK from the current joints). A gripper change holds the arm until the fingers
   settle, as the training data does. The control math is craft_ros.chunk_control.
 - vision: both cameras' RGB, joints and TCP pose; commands the pose at the end of the chunk.
-It acts only while an episode runs (/craft/episode begin .. end) and tells the sim after each
-tick that it may go on (closed-loop lockstep).
+It acts only while an episode runs (/craft/episode begin .. end).
+
+Ticks are the joint states (with their TCP pose) stamped on the grid of rate_hz in robot time.
+After each it reports that stamp on /craft/policy/progress; a sim in lockstep (policy_lead_s =
+one period) holds at the next grid stamp until then, so every tick sees the same state and
+its command lands at the same physics step in every run. A tick uses only inputs stamped
+before it (the detection of an earlier table frame, images of an earlier camera frame) and,
+for the target, none from before the episode began: those are the inputs that have surely
+arrived, whatever the load.
 """
 
 
@@ -18,6 +25,7 @@ from __future__ import annotations
 
 import functools
 import sys
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,7 +47,7 @@ from craft_ros.observation import TargetTracker, state_observation
 from craft_ros.trajectory import JointTrajectory
 from msgs_py import contract as c
 from msgs_py.contract import GRIPPER_CLOSED_WIDTH, GRIPPER_OPEN_WIDTH
-from msgs_py.messages import image_array, to_time
+from msgs_py.messages import from_time, image_array, to_time
 from nodes.arm import trajectory_msg
 from nodes.common import LoopNode, main_for, publisher, subscription
 from nodes.parameters import declare_config
@@ -84,20 +92,27 @@ class PolicyNode(LoopNode):
                 self.policy = load_policy(Path(self.config.checkpoint))
         except CraftError as e:
             raise ConfigError(str(e)) from None
-        self.images: dict[str, Any] = {}
+        self.images: dict[str, deque[Any]] = {cam: deque(maxlen=3) for cam in c.CAMERAS}
         self.joints: JointState | None = None
         self.ee: Pose | None = None
+        self._ee_stamp = -1
         self.instruction = ""
         self.active = False
+        self.period_ns = round(1e9 / self.config.rate_hz)
+        self._next_tick_ns = 0
+        self._begin_ns: int | None = None  # the episode's first tick, once it has come
+        self._detections: deque[tuple[int, tuple[float, float, float]]] = deque(maxlen=8)
+        # Subscription order is callback order among messages ready together: the episode
+        # event and every input go before the joint states that trigger a tick.
+        subscription(self, c.INSTRUCTION, self.on_instruction)
+        subscription(self, c.EPISODE, self.on_episode)
+        subscription(self, c.TARGET, self.on_target)
         if self.kind == "vision":
             for cam in c.CAMERAS:
                 subscription(self, c.camera_topics(cam)[0],
                              functools.partial(self.on_image, cam))
         subscription(self, c.JOINT_STATES, self.on_joints)
         subscription(self, c.EE_POSE, self.on_ee)
-        subscription(self, c.INSTRUCTION, self.on_instruction)
-        subscription(self, c.EPISODE, self.on_episode)
-        subscription(self, c.TARGET, self.on_target)
         self.pub_traj = publisher(self, c.ARM_TRAJECTORY)
         self.pub_grip = publisher(self, c.GRIPPER_COMMAND)
         self.pub_progress = publisher(self, c.POLICY_PROGRESS)
@@ -107,39 +122,65 @@ class PolicyNode(LoopNode):
         self.tracker = TargetTracker()
         self.ensembler = TemporalEnsembler(self.config.ensemble_m, self.config.ensemble_window)
         self.wait = GripperWait()
-        self._detection: tuple[float, float, float] | None = None
         self._k = 0
-        self.create_timer(1.0 / self.config.rate_hz, self.step)
         self.steps = 0
 
     def on_image(self, camera: str, msg: Any) -> None:
-        self.images[camera] = msg
+        self.images[camera].append(msg)
 
     def on_joints(self, msg: JointState) -> None:
         self.joints = msg
+        self.maybe_tick()
 
     def on_ee(self, msg: Any) -> None:
         self.ee = pose_of(msg)
+        self._ee_stamp = from_time(msg.header.stamp)
+        self.maybe_tick()
 
     def on_instruction(self, msg: String) -> None:
         self.instruction = msg.data
 
     def on_target(self, msg: PointStamped) -> None:
-        self._detection = (msg.point.x, msg.point.y, msg.point.z)
+        self._detections.append((from_time(msg.header.stamp),
+                                 (msg.point.x, msg.point.y, msg.point.z)))
+
+    def maybe_tick(self) -> None:
+        """Tick on the first joint state, with its TCP pose, at or past the next grid stamp."""
+        if self.joints is None:
+            return
+        stamp = from_time(self.joints.header.stamp)
+        if stamp != self._ee_stamp or stamp < self._next_tick_ns:
+            return
+        self._next_tick_ns = (stamp // self.period_ns + 1) * self.period_ns
+        self.step(stamp)
+
+    def detection(self, stamp_ns: int) -> tuple[float, float, float] | None:
+        """The newest detection of a table frame from this episode stamped before stamp_ns."""
+        if self._begin_ns is None:
+            return None
+        found = [p for t, p in self._detections if self._begin_ns <= t < stamp_ns]
+        return found[-1] if found else None
+
+    def image_before(self, camera: str, stamp_ns: int) -> Any | None:
+        """The newest image of a camera stamped before stamp_ns."""
+        found = [im for im in self.images[camera] if from_time(im.header.stamp) < stamp_ns]
+        return found[-1] if found else None
 
     def on_episode(self, msg: String) -> None:
         try:
-            event = EpisodeMessage.from_json(msg.data).event
+            episode = EpisodeMessage.from_json(msg.data)
         except CodecError as e:
             self.get_logger().error(f"dropped malformed message on {c.EPISODE.name}: {e}")
             return
-        self.active = event is EpisodeEvent.BEGIN
+        self.active = episode.event is EpisodeEvent.BEGIN
         self._gripper_open = None
         self.tracker.reset()
         self.ensembler.clear()
         self.wait.reset()
-        self._detection = None
+        self._begin_ns = None
         self._k = 0
+        if episode.seed is not None:
+            self.rng = np.random.default_rng(episode.seed)  # IK restarts repeat per episode
 
     def joint_vector(self) -> np.ndarray | None:
         """Arm and finger joints in the contract's order."""
@@ -158,16 +199,19 @@ class PolicyNode(LoopNode):
             return None
         return np.array([*q, q[7] + q[8], *self.ee.position, *self.ee.orientation], np.float32)
 
-    def step(self) -> None:
-        """One control tick; then tell the sim it may go on (closed-loop lockstep)."""
+    def step(self, stamp_ns: int) -> None:
+        """One control tick at the joint state stamped stamp_ns; then tell the sim it may go
+        on (closed-loop lockstep)."""
         try:
+            if self.active and self._begin_ns is None:
+                self._begin_ns = stamp_ns
             if self.kind == "state":
-                self.control_state()
+                self.control_state(stamp_ns)
             else:
-                self.control()
+                self.control(stamp_ns)
         finally:
             if self.context.ok():
-                self.pub_progress.publish(Clock(clock=to_time(self.now_ns())))
+                self.pub_progress.publish(Clock(clock=to_time(stamp_ns)))
 
     def command_gripper(self, open_: bool) -> None:
         """Publish a gripper command if it changes the state."""
@@ -176,19 +220,18 @@ class PolicyNode(LoopNode):
                                           else GRIPPER_CLOSED_WIDTH))
             self._gripper_open = open_
 
-    def control_state(self) -> None:
+    def control_state(self, now: int) -> None:
         """State policy: observe, predict, ensemble, command (see the module docstring)."""
         q = self.joint_vector()
         if not self.active or not self.instruction or q is None or self.ee is None:
             return
-        now = self.now_ns()
         if self._gripper_open is None:
             self.command_gripper(True)  # episodes start open, as every demonstration does
         is_open = bool(self._gripper_open)
         width = float(q[7] + q[8])
         if self.wait.update(now, width):
             return
-        target = self.tracker.update(self._detection, is_open)
+        target = self.tracker.update(self.detection(now), is_open)
         if target is None:
             return  # no detection yet: the arm holds
         if self._k == 0:
@@ -201,7 +244,7 @@ class PolicyNode(LoopNode):
                             self.config.horizon, self.rng, self.ik)
         if cmd.gripper_open is not None:
             self.command_gripper(cmd.gripper_open)
-            self.hold(q[:7])
+            self.hold(q[:7], now)
             self.wait.start(now, width)
             self.steps += 1
             return
@@ -212,20 +255,21 @@ class PolicyNode(LoopNode):
             self.pub_traj.publish(trajectory_msg(traj, now))
         self.steps += 1
 
-    def hold(self, q: np.ndarray) -> None:
+    def hold(self, q: np.ndarray, now: int) -> None:
         """Command the arm to stay where it is."""
         traj = JointTrajectory(c.ARM_JOINTS, np.array([0.0, 0.05]), np.vstack([q, q]))
-        self.pub_traj.publish(trajectory_msg(traj, self.now_ns()))
+        self.pub_traj.publish(trajectory_msg(traj, now))
 
-    def control(self) -> None:
+    def control(self, now: int) -> None:
         """Vision policy: observe, predict a chunk, command the arm and gripper."""
-        if not self.active or len(self.images) < 2 or not self.instruction:
+        table, wrist = self.image_before("table", now), self.image_before("wrist", now)
+        if not self.active or table is None or wrist is None or not self.instruction:
             return
         proprio = self.proprio()
         if proprio is None or self.ee is None:
             return
-        chunk = self.policy.act(image_array(self.images["table"]),
-                                image_array(self.images["wrist"]), proprio, self.instruction)
+        chunk = self.policy.act(image_array(table), image_array(wrist), proprio,
+                                self.instruction)
         n = len(chunk) if self.config.horizon == 0 else min(self.config.horizon, len(chunk))
         target = chunk_pose(self.ee, chunk, n, self.config.max_step_m)
         q0 = np.clip(np.asarray(proprio[:7], np.float64), Q_MIN, Q_MAX)
@@ -236,7 +280,7 @@ class PolicyNode(LoopNode):
         if q is not None:
             dt = n / self.config.rate_hz
             traj = JointTrajectory(c.ARM_JOINTS, np.array([0.0, dt]), np.vstack([q0, q]))
-            self.pub_traj.publish(trajectory_msg(traj, self.now_ns()))
+            self.pub_traj.publish(trajectory_msg(traj, now))
         self.command_gripper(bool(chunk[0, 6] > 0.5))
         self.steps += 1
 

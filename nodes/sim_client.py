@@ -48,11 +48,13 @@ class SimClient:
         self.arm.resume()
         return SceneReset.from_dict(json.loads(response.message))
 
-    def wait_settled(self, after_ns: int) -> None:
+    def wait_settled(self, after_ns: int, hold: bool = False) -> None:
         """Wait (pacing the sim) until a sample newer than after_ns has arrived: ground truth
-        when this client has it, joint states otherwise."""
+        when this client has it, joint states otherwise. hold: see ArmInterface.paced_wait."""
         truth = self.truth
         if truth is None:
-            self.arm.paced_wait(lambda: self.arm.stamp_ns > after_ns, 60.0, "objects to settle")
+            self.arm.paced_wait(lambda: self.arm.stamp_ns > after_ns, 60.0, "objects to settle",
+                                hold)
         else:
-            self.arm.paced_wait(lambda: truth.stamp_ns > after_ns, 60.0, "objects to settle")
+            self.arm.paced_wait(lambda: truth.stamp_ns > after_ns, 60.0, "objects to settle",
+                                hold)

@@ -43,9 +43,13 @@ class SimNodeConfig:
     recorder_lead_s: float = param(
         0.25, "never run more sim seconds ahead of a live recorder; 0 = don't wait", lo=0.0)
     policy_lead_s: float = param(
-        0.05, "nor ahead of a live policy (closed-loop lockstep); 0 = don't wait", lo=0.0)
+        0.1, "nor ahead of a live policy (closed-loop lockstep: one policy period holds the sim "
+        "at each of its steps); 0 = don't wait", lo=0.0)
     motion_lead_s: float = param(
         0.02, "nor ahead of a motion node watching its trajectory; 0 = don't wait", lo=0.0)
+    detector_lead_s: float = param(
+        0.0, "nor ahead of a live detector (one camera period holds the sim at each table "
+        "frame until it is reported); 0 = don't wait", lo=0.0)
     recorder_timeout_s: float = param(
         2.0, "wall seconds of pacer silence before running free", lo=0.0)
 
@@ -59,17 +63,19 @@ class SimNodeConfig:
             if getattr(self, name) and self.physics_hz % getattr(self, name):
                 raise ConfigError(
                     f"{name}={getattr(self, name)} must divide physics_hz={self.physics_hz}")
-        leads = (self.recorder_lead_s, self.policy_lead_s, self.motion_lead_s)
+        leads = (self.recorder_lead_s, self.policy_lead_s, self.motion_lead_s,
+                 self.detector_lead_s)
         if min(leads) < 0 or self.recorder_timeout_s <= 0:
-            raise ConfigError("need recorder_lead_s, policy_lead_s >= 0, recorder_timeout_s > 0")
+            raise ConfigError("need every *_lead_s >= 0 and recorder_timeout_s > 0")
         # Each pacer reports the stamp of the last message it saw; a lead shorter than that
         # message's period holds the sim before it publishes the next one: a deadlock.
         clock_hz = self.clock_hz or self.physics_hz
         for name, topic, hz in (("recorder_lead_s", "/clock", clock_hz),
-                                ("policy_lead_s", "/clock", clock_hz),
-                                ("motion_lead_s", "/joint_states", self.joint_state_hz)):
+                                ("policy_lead_s", "/joint_states", self.joint_state_hz),
+                                ("motion_lead_s", "/joint_states", self.joint_state_hz),
+                                ("detector_lead_s", "table camera", self.camera_hz)):
             lead = getattr(self, name)
-            if 0 < lead < 1.0 / hz:
+            if 0 < lead < 1.0 / hz - 0.5 / self.physics_hz:  # the pacer's slack: half a step
                 raise ConfigError(f"{name}={lead:g} is shorter than one {topic} period "
                                   f"(1/{hz} s): the sim would wait for a message it holds back")
         if self.real_time_factor < 0:
@@ -88,9 +94,19 @@ class SimNodeConfig:
         return CameraConfig(self.image_width, self.image_height, self.fov_deg)
 
 
+def sim_time_ns(steps: int, physics_hz: int) -> int:
+    """Sim time after `steps` physics steps: exact at every whole divisor of the rate (24
+    steps at 240 Hz are 0.1 s to the nanosecond), so paced nodes meet the sim on a grid."""
+    return steps * 1_000_000_000 // physics_hz
+
+
 @dataclass
 class Pacer:
-    """A node the sim must not outrun: the sim time it has reached, and when it said so."""
+    """A node the sim must not outrun: the sim time it has reached, and when it said so.
+
+    The sim never steps past progress + lead: with a lead of one period of what the pacer
+    reacts to, it holds exactly at that pacer's next message until the pacer has acted on it.
+    """
 
     topic: str
     lead_ns: int
@@ -102,6 +118,7 @@ class Pacer:
         self.progress_ns = -1 if t == 0 else max(self.progress_ns, t)  # 0: released
         self.wall = time.monotonic()
 
-    def behind(self, now_ns: int) -> bool:
-        """Whether the sim at now_ns is more than the lead ahead of this live pacer."""
-        return self.progress_ns >= 0 and now_ns - self.progress_ns > self.lead_ns
+    def behind(self, next_ns: int, step_ns: int) -> bool:
+        """Whether stepping to next_ns would take the sim past this live pacer's progress plus
+        its lead (half a step of slack absorbs the nanosecond rounding of sim time)."""
+        return self.progress_ns >= 0 and next_ns - self.progress_ns > self.lead_ns + step_ns // 2

@@ -30,7 +30,7 @@ from msgs_py import messages as m
 from nodes.common import main_for, publisher, qos_profile, subscription
 from nodes.parameters import declare_config
 from nodes.poses import pose_stamped
-from nodes.sim_config import Pacer, SimNodeConfig
+from nodes.sim_config import Pacer, SimNodeConfig, sim_time_ns
 from nodes.sim_messages import object_markers, timing_diagnostics, to_trajectory
 from sim_bridge.world import SimWorld
 
@@ -45,7 +45,9 @@ class SimNode(Node):
         self.world = SimWorld(cfg.camera, np.random.default_rng(cfg.seed), cfg.physics_hz,
                               cfg.shadows)
         self.step_ns = 1_000_000_000 // cfg.physics_hz
+        self.steps = 0  # physics steps since start; sim time is sim_time_ns(steps)
         self.now_ns = 0
+        self._clock_jumped = False  # by a reset: real-time pacing restarts
         self._k = cfg.camera.intrinsics()
         self._trajectory: JointTrajectory | None = None
         self._trajectory_start_ns = 0
@@ -67,7 +69,8 @@ class SimNode(Node):
         # Back-pressure: nodes that must see every step report the sim time they reached.
         self.pacers = [Pacer(t.name, int(lead * 1e9)) for t, lead in (
             (c.RECORDER_PROGRESS, cfg.recorder_lead_s), (c.POLICY_PROGRESS, cfg.policy_lead_s),
-            (c.MOTION_PROGRESS, cfg.motion_lead_s)) if lead > 0]
+            (c.MOTION_PROGRESS, cfg.motion_lead_s), (c.DETECTOR_PROGRESS, cfg.detector_lead_s))
+            if lead > 0]
         for pacer in self.pacers:
             self.create_subscription(Clock, pacer.topic, pacer.on_progress,
                                      qos_profile(c.RECORDER_PROGRESS.qos))
@@ -108,11 +111,13 @@ class SimNode(Node):
         self._trajectory_start_ns = start if start > self.now_ns else self.now_ns
 
     def wait_for_pacers(self, executor: SingleThreadedExecutor) -> None:
-        """Hold physics while a live pacer (recorder, policy) is more than its lead behind."""
+        """Hold physics while the next step would take it past a live pacer's lead."""
         timeout = self.config.recorder_timeout_s
+        next_ns = sim_time_ns(self.steps + 1, self.config.physics_hz)
         for pacer in self.pacers:
-            while pacer.behind(self.now_ns) and self.context.ok():
-                if time.monotonic() - pacer.wall > timeout:
+            since = time.monotonic()  # silence counts from here: a long pause is no silence
+            while pacer.behind(next_ns, self.step_ns) and self.context.ok() and not self.paused:
+                if time.monotonic() - max(pacer.wall, since) > timeout:
                     self.get_logger().warning(
                         f"{pacer.topic} silent for {timeout:.1f} s; running free of it")
                     pacer.progress_ns = -1
@@ -126,13 +131,23 @@ class SimNode(Node):
 
     # --- simulation ---------------------------------------------------------------------
     def reset_world(self, seed: int, split: Split) -> dict[str, object]:
-        """Build the scene of (seed, split) and publish it on /sim/scene."""
+        """Build the scene of (seed, split) and publish it on /sim/scene.
+
+        A new scene starts on the next whole sim second (the clock jumps forward), with
+        everything due there published: every periodic message and paced node then meets
+        each scene at the same phase, so a trial runs the same whatever ran before it.
+        """
         cfg = self.config
         pool = resolve_objects(cfg.objects)
         targets = resolve_objects(cfg.targets) if cfg.targets else pool
         scene = sample_scene(seed, split, pool, targets)
         self.world.reset(scene)
         self._trajectory = None
+        jumped = self.steps > 0
+        if jumped:
+            self.steps = (self.steps // cfg.physics_hz + 1) * cfg.physics_hz
+            self.now_ns = sim_time_ns(self.steps, cfg.physics_hz)
+            self._clock_jumped = True
         payload = scene.to_dict()
         payload["stamp_ns"] = self.now_ns
         payload["settled"] = SettledState(
@@ -142,13 +157,15 @@ class SimNode(Node):
         _color, _depth, _info, _pose = c.camera_topics("table")
         self.pub_camera["table"][3].publish(
             pose_stamped(self.world.camera_pose("table"), self.now_ns, c.BASE_FRAME))
+        if jumped:
+            self.publish_due()
         self.get_logger().info(
             f"scene seed={seed} split={split.value}: target {scene.target}, "
             f"{len(scene.objects)} objects")
         return payload
 
-    def step_once(self) -> None:
-        """One physics step and everything due at this step."""
+    def step_once(self) -> bool:
+        """One physics step and everything due at this step; whether it published any."""
         t_all, busy0 = time.perf_counter(), self.timing["physics"] + self.timing["render"]
         cfg, world = self.config, self.world
         if self._trajectory is not None:
@@ -159,25 +176,34 @@ class SimNode(Node):
         t0 = time.perf_counter()
         world.step()
         self.timing["physics"] += time.perf_counter() - t0
-        self.now_ns += self.step_ns
-        now = self.now_ns
-        step = world.steps
-        if not cfg.clock_hz or step % (cfg.physics_hz // cfg.clock_hz) == 0:
+        self.steps += 1
+        self.now_ns = sim_time_ns(self.steps, cfg.physics_hz)
+        published = self.publish_due()
+        busy = self.timing["physics"] + self.timing["render"] - busy0
+        self.timing["publish"] += time.perf_counter() - t_all - busy
+        return published
+
+    def publish_due(self) -> bool:
+        """Publish everything due at the current step; whether anything was."""
+        cfg, world, now, step = self.config, self.world, self.now_ns, self.steps
+        published = not cfg.clock_hz or step % (cfg.physics_hz // cfg.clock_hz) == 0
+        if published:
             self.pub_clock.publish(Clock(clock=m.to_time(now)))
         if step % (cfg.physics_hz // cfg.joint_state_hz) == 0:
+            published = True
             j = world.joints()
             self.pub_joints.publish(m.joint_state(c.JOINT_NAMES, j.position, j.velocity,
                                                   j.effort, now))
             self.pub_ee.publish(pose_stamped(world.ee_pose(), now, c.BASE_FRAME))
         if step % (cfg.physics_hz // cfg.camera_hz) == 0:
+            published = True
             if cfg.cameras_enabled:
                 for cam in cfg.cameras:
                     self.publish_camera(cam, now)
             self.publish_objects(now)
         if step % cfg.physics_hz == 0:
             self.publish_diagnostics(now)
-        busy = self.timing["physics"] + self.timing["render"] - busy0
-        self.timing["publish"] += time.perf_counter() - t_all - busy
+        return published
 
     def publish_diagnostics(self, now: int) -> None:
         """Cumulative wall time by activity (the collection benchmark reads it from bags)."""
@@ -202,11 +228,16 @@ class SimNode(Node):
         self.pub_objects.publish(object_markers(self.world.object_poses(), now))
 
     def run(self) -> None:
-        """Step as fast as allowed, serving callbacks between steps."""
+        """Step as fast as allowed, serving callbacks after each step that published.
+
+        Nothing in the graph can answer a step it has not been told of, so the steps between
+        publications skip the executor (its wait-set rebuild costs as much as the physics).
+        """
         executor = SingleThreadedExecutor()
         executor.add_node(self)
         rtf = self.config.real_time_factor
         wall0, sim0 = time.monotonic(), self.now_ns
+        published = True
         while rclpy.ok():
             try:
                 if self.paused:
@@ -215,13 +246,18 @@ class SimNode(Node):
                     self.timing["paused"] += time.perf_counter() - t0
                     wall0, sim0 = time.monotonic(), self.now_ns  # pacing restarts on resume
                     continue
-                executor.spin_once(timeout_sec=0.0)
+                if published:
+                    executor.spin_once(timeout_sec=0.0)
                 self.wait_for_pacers(executor)
-                self.step_once()
+                if self.paused:
+                    continue  # paused while held: not one step more
+                published = self.step_once()
             except Exception:
                 if not self.context.ok():
                     break  # SIGINT/SIGTERM shut the context down mid-step
                 raise
+            if self._clock_jumped:
+                wall0, sim0, self._clock_jumped = time.monotonic(), self.now_ns, False
             if rtf > 0:
                 ahead = (self.now_ns - sim0) / 1e9 / rtf - (time.monotonic() - wall0)
                 if ahead > 0:

@@ -150,3 +150,13 @@ def test_an_interrupted_evaluation_resumes_the_missing_trials_only(
     report = json.loads((out / "eval_report.json").read_text())
     assert sorted(t["seed"] for t in report["trials"]) == sorted(seeds)
     assert report["overall"]["trials"] == 2
+    # Lockstep: the rerun trial, in a new graph, is the trial that ran first, to the step.
+    rerun = json.loads(results.read_text().splitlines()[-1])
+    first = json.loads(lines[1])
+    for row in (rerun, first):
+        row["info"].pop("trial_wall_s")
+        row.pop("episode_id")  # a resumed run's ids say so
+    diff = {k: (rerun["info"].get(k), v) for k, v in first["info"].items()
+            if rerun["info"].get(k) != v}
+    assert not diff, f"rerun vs first: {diff}"
+    assert rerun == first
