@@ -129,7 +129,32 @@ def test_a_lead_shorter_than_the_paced_message_period_is_a_config_error():
     with pytest.raises(ConfigError, match=r"^motion_lead_s=0.02 is shorter than one "
                                           r"/joint_states period \(1/30 s\)"):
         SimNodeConfig(joint_state_hz=30, motion_lead_s=0.02)
-    with pytest.raises(ConfigError, match=r"^policy_lead_s=0.01 .* /clock period \(1/60 s\)"):
-        SimNodeConfig(clock_hz=60, policy_lead_s=0.01)
-    SimNodeConfig(joint_state_hz=30, clock_hz=30, motion_lead_s=0.0375, policy_lead_s=0.1375)
+    with pytest.raises(ConfigError, match=r"^policy_lead_s=0.01 .* /joint_states period "
+                                          r"\(1/60 s\)"):
+        SimNodeConfig(joint_state_hz=60, policy_lead_s=0.01)
+    with pytest.raises(ConfigError, match=r"^detector_lead_s=0.4 .* table camera period "
+                                          r"\(1/2 s\)"):
+        SimNodeConfig(camera_hz=2, detector_lead_s=0.4)
+    # Exactly one period (as rounded in a parameter file) is the lockstep setting.
+    SimNodeConfig(joint_state_hz=30, clock_hz=30, motion_lead_s=0.0333333, policy_lead_s=0.1,
+                  camera_hz=2, detector_lead_s=0.5)
     SimNodeConfig(joint_state_hz=30, motion_lead_s=0.0)  # 0: no pacing at all
+
+
+def test_the_sim_never_steps_past_a_pacers_progress_plus_its_lead():
+    """Sim time is exact on the step grid, and a lead of one period holds the sim exactly at
+    the pacer's next message."""
+    from nodes.sim_config import Pacer, sim_time_ns
+
+    assert sim_time_ns(24, 240) == 100_000_000  # 0.1 s to the nanosecond
+    assert [sim_time_ns(k, 240) for k in (8, 16)] == [33_333_333, 66_666_666]
+    step = 1_000_000_000 // 240
+    pacer = Pacer("/craft/policy/progress", int(0.1 * 1e9))
+    assert not pacer.behind(sim_time_ns(25, 240), step)  # not heard from: not live
+    pacer.progress_ns = sim_time_ns(24, 240)
+    assert not pacer.behind(sim_time_ns(48, 240), step)  # may step onto the next tick
+    assert pacer.behind(sim_time_ns(49, 240), step)  # and no further
+    joints = Pacer("/craft/motion/progress", int(0.0333333 * 1e9))  # rounded lead
+    joints.progress_ns = sim_time_ns(16, 240)
+    assert not joints.behind(sim_time_ns(24, 240), step)  # 33_333_334 ns on: still allowed
+    assert joints.behind(sim_time_ns(25, 240), step)
