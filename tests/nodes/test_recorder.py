@@ -24,7 +24,7 @@ from tests.conftest import TaskSide
 
 pytestmark = pytest.mark.graph
 
-STEP_NS = 1_000_000_000 // 240
+STEP_NS = 1e9 / 240  # sim time is exact: steps * 1e9 // 240 ns
 
 
 def read_all(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
