@@ -60,6 +60,7 @@ class ExperimentConfig:
     policy: str = "state"  # state (the CPU default) or vision
     train_steps: int = 6000  # state policy: optimiser steps, the same for every arm
     srp_tail_min: int = 0  # state policy: StepConfig.srp_tail_min, the same for every arm
+    shift_m: float = 0.12  # state policy: StateTrainConfig.shift_m (0: no translation aug.)
     epochs: int = 10  # vision policy
     batch_size: int = 64  # vision policy (the state policy uses its own default, 256)
     lr: float = 1e-3
@@ -85,6 +86,8 @@ class ExperimentConfig:
             raise ConfigError("need epochs, train_steps, eval_trials and workers >= 1")
         if self.srp_tail_min < 0:
             raise ConfigError(f"srp_tail_min must be >= 0, got {self.srp_tail_min}")
+        if self.shift_m < 0:
+            raise ConfigError(f"shift_m must be >= 0, got {self.shift_m}")
         if not self.train_seeds or len(set(self.train_seeds)) != len(self.train_seeds):
             raise ConfigError(f"train_seeds must be distinct, got {list(self.train_seeds)}")
         if self.policy not in ("state", "vision"):
@@ -212,7 +215,8 @@ def run_experiment(config: ExperimentConfig, out: Path,
                 _log(echo, f"{train_key} seed {seed}: training")
                 if config.policy == "state":
                     train_state(mix_dir, run_dir,
-                                StateTrainConfig(steps=config.train_steps, seed=seed),
+                                StateTrainConfig(steps=config.train_steps, seed=seed,
+                                                 shift_m=config.shift_m),
                                 StepConfig(srp_tail_min=config.srp_tail_min),
                                 resume=run_dir.exists(), progress=lambda line: _log(echo, line),
                                 show_bar=False, episode_store=store)

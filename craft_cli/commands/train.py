@@ -34,6 +34,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="state policy: leave out the SRP-only episodes' steps with fewer than K "
                         "of their chunk labels inside the episode (their arrival at g_app); "
                         "default 0 keeps them")
+    p.add_argument("--shift-m", type=float, default=0.12, metavar="M",
+                   help="state policy: pre-grasp translation augmentation, hand and target "
+                        "shifted together by up to M metres (default 0.12; 0 turns it off)")
     p.set_defaults(func=run)
 
 
@@ -71,7 +74,8 @@ def run_state(args: argparse.Namespace) -> int:
     from policies.state_train import StateTrainConfig, train_state
 
     cfg = StateTrainConfig(steps=args.steps, seed=args.seed or 0,
-                           batch_size=args.batch_size or 256, lr=args.lr or 1e-3)
+                           batch_size=args.batch_size or 256, lr=args.lr or 1e-3,
+                           shift_m=args.shift_m)
     result = train_state(args.mix, args.out, cfg, StepConfig(srp_tail_min=args.srp_tail_min),
                          resume=args.resume,
                          progress=lambda line: print(line, file=sys.stderr, flush=True))

@@ -82,6 +82,9 @@ def test_configs_in_the_repository_load(tmp_path):
     bad.write_text("tasks: [yellow_can]\nn1: 5\nreference_trials: 10\n")
     with pytest.raises(ConfigError, match="reference_split and reference_trials"):
         ExperimentConfig.load(bad)
+    bad.write_text("tasks: [yellow_can]\nn1: 5\nshift_m: -0.1\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml: shift_m must be >= 0, got -0.1$"):
+        ExperimentConfig.load(bad)
 
 
 def test_the_study_summary_pairs_scenes_tests_and_fits(tmp_path):
