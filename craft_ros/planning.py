@@ -6,10 +6,14 @@ process-wide seed generator; ``ompl.util.RNG.setSeed(s)`` re-seeds that generato
 RNGs exist (it then logs "Random number generation already started", which is muted here).
 Every plan call draws ``s`` from the injected numpy Generator, re-seeds, and builds a fresh
 SimpleSetup (planner, samplers, nearest-neighbour structure, simplifier), so the same
-(start, goal, scene, generator state) gives the same path, in this process or another. This
-holds as long as (a) RRTConnect and the simplifier finish before their time limits (a time-out
-stops them at a machine-dependent point) and (b) no other thread creates OMPL RNGs meanwhile
-(OMPL's seed generator is global). ``PlanInfo.simplify_hit_time_limit`` reports (a).
+(start, goal, scene, generator state) gives the same path, in this process or another, on any
+machine under any load. Nothing that decides the path depends on wall time: RRTConnect stops
+after ``PlannerOptions.max_iterations`` iterations (it evaluates its termination condition once
+per iteration; a counting condition ends it: ITERATION_LIMIT) and the simplifier after
+``simplify_steps`` evaluations of its condition (it usually converges long before). The wall
+clock is only a safety cap on RRTConnect (``timeout``; TIMEOUT, the one machine-dependent
+outcome). This holds as long as no other thread creates OMPL RNGs meanwhile (OMPL's seed
+generator is global).
 
 Time parameterisation. ``smooth_time_parameterize`` (what the motion nodes use) times a whole
 path as ONE profile through its waypoints: a natural cubic spline in joint space through the
@@ -81,7 +85,12 @@ class PlanningFailure(StrEnum):
     GOAL_IN_COLLISION = "goal_in_collision"
     NO_IK = "no_ik"  # no (collision-free) joint configuration reaches the pose
     NO_PATH = "no_path"  # the planner gave up without an exact solution
-    TIMEOUT = "timeout"  # no path within the time limit (RRTConnect cannot prove none exists)
+    # No path within the iteration budget (RRTConnect cannot prove none exists); the same seed
+    # fails the same way on any machine.
+    ITERATION_LIMIT = "iteration_limit"
+    # The wall-clock safety cap ended RRTConnect before its iteration budget: depends on the
+    # machine and its load (a cap hit on a healthy machine means the budget is too large).
+    TIMEOUT = "timeout"
     CARTESIAN_DISCONTINUITY = "cartesian_discontinuity"  # IK jumped between line waypoints
     CARTESIAN_COLLISION = "cartesian_collision"
     TIME_PARAMETERIZATION = "time_parameterization"  # ruckig failed or limits unmet
@@ -98,20 +107,42 @@ class PlanningError(CraftError):
         self.contacts = contacts
 
 
+def _is_count(v: object) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
 @dataclass(frozen=True)
 class PlannerOptions:
-    """Tuning of plan_joint_path."""
+    """Tuning of plan_joint_path. The budgets count work, never time, so the same seed plans the
+    same path on any machine; `timeout` is only a safety cap (see the module docstring)."""
 
-    timeout: float = 2.0  # s, RRTConnect
+    # RRTConnect iterations (one sample, one extension, one connection attempt each) before
+    # ITERATION_LIMIT. Measured (600 seeded plans: the collection's free motions over 200
+    # scenes, the tests' wall): p50 3-6, p99 20-22, max 49. An iteration takes 2-6 ms, so a
+    # plan that cannot succeed costs about what the former 2 s time limit did.
+    max_iterations: int = 500
+    # s, wall-clock safety cap on RRTConnect (TIMEOUT): several times the budget's 1-3 s, so
+    # only a badly overloaded machine hits it.
+    timeout: float = 20.0
     resolution: float = math.radians(1.5)  # rad: max joint step between checked states
     simplify: bool = True
-    simplify_timeout: float = 1.0  # s, OMPL simplifySolution
+    # Evaluations of the simplifier's termination condition (between its shortcut, better-goal,
+    # B-spline and vertex-reduction passes): it converged after 42-94 in the 600 plans above.
+    simplify_steps: int = 1000
     range: float = 0.0  # rad (L2), RRTConnect's extension length; 0 = OMPL default
     try_direct: bool = True  # return [start, goal] without sampling if that motion is free
 
     def __post_init__(self) -> None:
-        if self.timeout <= 0 or self.resolution <= 0 or self.simplify_timeout < 0:
-            raise ValueError("timeout and resolution must be > 0, simplify_timeout >= 0")
+        if not _is_count(self.max_iterations) or self.max_iterations < 1:
+            raise ValueError(f"max_iterations must be an integer >= 1, got {self.max_iterations!r}")
+        if not _is_count(self.simplify_steps) or self.simplify_steps < 0:
+            raise ValueError(f"simplify_steps must be an integer >= 0, got {self.simplify_steps!r}")
+        if not self.timeout > 0:
+            raise ValueError(f"timeout must be > 0 s, got {self.timeout!r}")
+        if not self.resolution > 0:
+            raise ValueError(f"resolution must be > 0 rad, got {self.resolution!r}")
+        if not self.range >= 0:
+            raise ValueError(f"range must be >= 0 rad, got {self.range!r}")
 
 
 @dataclass(frozen=True)
@@ -134,14 +165,39 @@ class Limits:
 
 @dataclass(frozen=True)
 class PlanInfo:
-    """Diagnostics of the last plan_joint_path call."""
+    """Diagnostics of a successful plan_joint_path call (zeros for a direct motion). The counts
+    are the same for the same seed on any machine; the times are not."""
 
     seed: int
-    planning_time: float
-    simplify_time: float
-    simplify_hit_time_limit: bool
+    iterations: int  # RRTConnect iterations to the solution (of max_iterations)
+    simplify_steps: int  # evaluations of the simplifier's termination condition
+    simplify_hit_limit: bool  # simplify_steps ended the simplifier before it converged
+    planning_time: float  # s, RRTConnect
+    simplify_time: float  # s
     raw_waypoints: int
     waypoints: int
+
+
+class _WorkBudget:
+    """An OMPL termination condition that counts its evaluations: true once `steps` have been
+    evaluated, or (with a deadline) once the wall clock passes it; `ended` says which."""
+
+    def __init__(self, steps: int, deadline: float | None = None) -> None:
+        self.steps, self.deadline = steps, deadline
+        self.evaluations = 0
+        self.ended = ""  # "", "iterations" or "time"
+
+    def __call__(self) -> bool:
+        if self.ended:
+            return True
+        if self.evaluations >= self.steps:
+            self.ended = "iterations"
+            return True
+        if self.deadline is not None and time.perf_counter() >= self.deadline:
+            self.ended = "time"
+            return True
+        self.evaluations += 1
+        return False
 
 
 # --- helpers --------------------------------------------------------------------------------
@@ -213,8 +269,10 @@ def plan_joint_path(
 
     If the straight motion is free it is returned as is (`options.try_direct`); otherwise
     OMPL RRTConnect over the joint-limit box, each motion checked in one vectorised batch at
-    `options.resolution`, then OMPL's simplifySolution. The result is re-checked at half the
-    resolution. `info`, if given, receives PlanInfo. Raises PlanningError.
+    `options.resolution`, for at most `options.max_iterations` iterations (ITERATION_LIMIT;
+    the wall-clock cap `options.timeout` gives TIMEOUT), then OMPL's simplifier for at most
+    `options.simplify_steps` steps. The result is re-checked at half the resolution. `info`, if
+    given, receives PlanInfo. Raises PlanningError.
     """
     import ompl.base as ob
     import ompl.geometric as og
@@ -225,7 +283,7 @@ def plan_joint_path(
     _check_endpoint(checker, q1, "goal")
     if opt.try_direct and checker.motion_valid(q0, q1, opt.resolution):
         if info:
-            info(PlanInfo(0, 0.0, 0.0, False, 2, 2))
+            info(PlanInfo(0, 0, 0, False, 0.0, 0.0, 2, 2))
         return np.vstack([q0, q1])
 
     seed = seed_ompl(rng)
@@ -269,21 +327,29 @@ def plan_joint_path(
 
     with _ompl_quiet():
         t0 = time.perf_counter()
-        status = ss.solve(opt.timeout)
+        # RRTConnect evaluates the condition once per iteration (and not in between).
+        budget = _WorkBudget(opt.max_iterations, t0 + opt.timeout)
+        status = ss.solve(ob.PlannerTerminationCondition(budget))
         t_plan = time.perf_counter() - t0
-        exact = ss.haveExactSolutionPath()
-        if not exact:
-            text = status.asString()
-            if "Timeout" in text or "TIMEOUT" in text.upper() or t_plan >= opt.timeout:
+        if not ss.haveExactSolutionPath():
+            done = f"after {budget.evaluations} iterations in {t_plan:.2f} s"
+            if budget.ended == "iterations":
+                raise PlanningError(PlanningFailure.ITERATION_LIMIT,
+                                    f"no path within {opt.max_iterations} RRTConnect iterations "
+                                    f"({t_plan:.2f} s)")
+            if budget.ended == "time":
                 raise PlanningError(PlanningFailure.TIMEOUT,
-                                    f"no path within {opt.timeout:.2f} s (OMPL: {text})")
-            raise PlanningError(PlanningFailure.NO_PATH, f"OMPL RRTConnect: {text}")
+                                    f"the {opt.timeout:.2f} s safety cap ended RRTConnect {done}"
+                                    f" (budget {opt.max_iterations}): the machine is overloaded")
+            raise PlanningError(PlanningFailure.NO_PATH,
+                                f"OMPL RRTConnect: {status.asString()} {done}")
         raw = np.array([to_np(s) for s in ss.getSolutionPath().getStates()])
         t_simp = 0.0
         path = raw
-        if opt.simplify and opt.simplify_timeout > 0:
+        simp = _WorkBudget(opt.simplify_steps)
+        if opt.simplify and opt.simplify_steps > 0:
             t0 = time.perf_counter()
-            ss.simplifySolution(opt.simplify_timeout)
+            ss.simplifySolution(ob.PlannerTerminationCondition(simp))
             t_simp = time.perf_counter() - t0
             path = np.array([to_np(s) for s in ss.getSolutionPath().getStates()])
     path[0], path[-1] = q0, q1
@@ -294,7 +360,8 @@ def plan_joint_path(
             raise PlanningError(PlanningFailure.NO_PATH,
                                 "the planned path fails the fine-resolution re-check")
     if info:
-        info(PlanInfo(seed, t_plan, t_simp, t_simp >= opt.simplify_timeout, len(raw), len(path)))
+        info(PlanInfo(seed, budget.evaluations, simp.evaluations, bool(simp.ended), t_plan,
+                      t_simp, len(raw), len(path)))
     return path
 
 
