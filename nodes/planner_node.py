@@ -65,7 +65,13 @@ class PlannerConfig:
         SceneSourceKind.GROUND_TRUTH, "where the planning scene comes from")
     speed: float = param(0.5, "fraction of the Panda's velocity and acceleration limits",
                          lo=0.0, hi=1.0)
-    timeout_s: float = param(2.0, "RRTConnect time limit per request (s)", lo=0.0, live=True)
+    max_iterations: int = param(PlannerOptions.max_iterations,
+                                "RRTConnect iterations per request before it gives up "
+                                "(iteration_limit; work, not time: the same seed plans the same "
+                                "path on any machine)", lo=1, live=True)
+    timeout_s: float = param(PlannerOptions.timeout,
+                             "wall-clock safety cap on RRTConnect per request (s; timeout)",
+                             lo=0.0, live=True)
     margin: float = param(0.01, "collision margin of free motions (m)", lo=0.0, live=True)
     linear_margin: float = param(0.003, "collision margin of linear motions (m)", lo=0.0,
                                  live=True)
@@ -78,6 +84,8 @@ class PlannerConfig:
             raise ConfigError(f"speed must be in (0, 1], got {self.speed}")
         if self.timeout_s <= 0 or self.margin < 0 or self.linear_margin < 0:
             raise ConfigError("timeout_s must be > 0 and margins >= 0")
+        if self.max_iterations < 1:
+            raise ConfigError(f"max_iterations must be >= 1, got {self.max_iterations}")
         if self.settle_s < 0:
             raise ConfigError(f"settle_s must be >= 0, got {self.settle_s}")
 
@@ -180,7 +188,8 @@ class PlannerNode(LoopNode):
                 goal = solve_goal(req.target, q0, checker, self.rng,
                                   IKOptions(n_seeds=8, max_iterations=100))
             path = plan_joint_path(q0, goal, checker, self.rng,
-                                   PlannerOptions(timeout=self.config.timeout_s))
+                                   PlannerOptions(max_iterations=self.config.max_iterations,
+                                                  timeout=self.config.timeout_s))
         return smooth_time_parameterize(path, checker, limits, info=self.on_timing)
 
     def on_timing(self, info: TimingInfo) -> None:

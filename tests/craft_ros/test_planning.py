@@ -81,7 +81,9 @@ def test_plan_around_an_obstacle(wall):
     assert len(path) >= 3
     assert checker.valid(interpolate_path(path, FINE)).all()
     assert infos[0].seed > 0
-    assert not infos[0].simplify_hit_time_limit
+    assert 1 <= infos[0].iterations <= PlannerOptions().max_iterations
+    assert infos[0].simplify_steps > 0
+    assert not infos[0].simplify_hit_limit  # it converged within its budget
 
 
 def test_trajectory_respects_limits_and_rests_at_the_ends(wall):
@@ -225,14 +227,103 @@ class IsolatedGoal(CollisionChecker):
         return super().valid(qa) & ~((d > 0.05) & (d < 0.5))
 
 
-def test_unreachable_goal_times_out():
-    goal = HOME + np.array([1.0, 0.3, 0.0, 0.3, 0.0, -0.3, 0.0])
-    checker = IsolatedGoal(goal)
-    assert checker.is_valid(goal)
-    with pytest.raises(PlanningError, match="timeout") as info:
-        plan_joint_path(HOME, goal, checker, np.random.default_rng(10),
-                        PlannerOptions(timeout=0.3))
+ISOLATED = HOME + np.array([1.0, 0.3, 0.0, 0.3, 0.0, -0.3, 0.0])
+
+
+def test_the_iteration_budget_ends_a_plan_that_cannot_succeed():
+    checker = IsolatedGoal(ISOLATED)
+    assert checker.is_valid(ISOLATED)
+    counted = CountingChecker(checker)
+    with pytest.raises(PlanningError, match=r"^iteration_limit: no path within 40 RRTConnect "
+                                            r"iterations \(\d+\.\d\d s\)$") as info:
+        plan_joint_path(HOME, ISOLATED, counted, np.random.default_rng(10),
+                        PlannerOptions(max_iterations=40))
+    assert info.value.reason is PlanningFailure.ITERATION_LIMIT
+    # Work, not time: the same seed checks the same states again, and a larger budget does
+    # proportionally more of it.
+    first = counted.calls
+    with pytest.raises(PlanningError, match="iteration_limit"):
+        plan_joint_path(HOME, ISOLATED, counted, np.random.default_rng(10),
+                        PlannerOptions(max_iterations=40))
+    assert counted.calls == 2 * first
+    with pytest.raises(PlanningError, match="no path within 80 RRTConnect iterations"):
+        plan_joint_path(HOME, ISOLATED, counted, np.random.default_rng(10),
+                        PlannerOptions(max_iterations=80))
+    assert counted.calls - 2 * first > first  # the same 40 iterations, then 40 more
+
+
+def test_the_wall_clock_cap_is_a_timeout_that_says_so():
+    """A cap far below the time the budget needs ends RRTConnect first: TIMEOUT, naming the cap
+    and the iterations done (how many depends on the machine, so only its form is checked)."""
+    with pytest.raises(PlanningError, match=r"^timeout: the 0\.00 s safety cap ended RRTConnect "
+                                            r"after \d+ iterations in \d+\.\d\d s \(budget "
+                                            r"1000000\)") as info:
+        plan_joint_path(HOME, ISOLATED, IsolatedGoal(ISOLATED), np.random.default_rng(10),
+                        PlannerOptions(max_iterations=1_000_000, timeout=1e-9))
     assert info.value.reason is PlanningFailure.TIMEOUT
+
+
+class CountingChecker(CollisionChecker):
+    """Another checker, counting the configurations it is asked about."""
+
+    def __init__(self, inner: CollisionChecker) -> None:
+        super().__init__(PlanningScene())
+        self.inner = inner
+        self.calls = 0
+
+    def valid(self, q):
+        qa = np.atleast_2d(np.asarray(q, dtype=np.float64))
+        self.calls += len(qa)
+        return self.inner.valid(qa)
+
+
+def test_same_seed_gives_a_bit_identical_path_and_the_same_counts(wall):
+    """Budgets count work: two plans from the same seed do the same iterations and simplifier
+    steps and end in the same bytes, with other plans (and their RNGs) in between."""
+    checker, start, goal = wall
+    runs = []
+    for seed in (3, 4, 3):
+        infos: list[PlanInfo] = []
+        path = plan_joint_path(start, goal, checker, np.random.default_rng(seed),
+                               info=infos.append)
+        runs.append((path, infos[0]))
+    (a, ia), (_, ib), (c, ic) = runs
+    assert a.tobytes() == c.tobytes()
+    assert (ia.seed, ia.iterations, ia.simplify_steps, ia.raw_waypoints, ia.waypoints) == \
+        (ic.seed, ic.iterations, ic.simplify_steps, ic.raw_waypoints, ic.waypoints)
+    assert ia.seed != ib.seed
+
+
+def test_a_simplifier_budget_of_zero_keeps_the_raw_path(wall):
+    checker, start, goal = wall
+    infos: list[PlanInfo] = []
+    raw = plan_joint_path(start, goal, checker, np.random.default_rng(1),
+                          PlannerOptions(simplify_steps=0), info=infos.append)
+    assert infos[0].simplify_steps == 0
+    assert len(raw) == infos[0].raw_waypoints
+    # A budget too small to converge ends the simplifier, deterministically, and says so.
+    short: list[PlanInfo] = []
+    cut = [plan_joint_path(start, goal, checker, np.random.default_rng(1),
+                           PlannerOptions(simplify_steps=2), info=short.append)
+           for _ in range(2)]
+    assert short[0].simplify_hit_limit
+    assert short[0].simplify_steps == 2
+    assert cut[0].tobytes() == cut[1].tobytes()
+
+
+@pytest.mark.parametrize(("options", "message"), [
+    ({"max_iterations": 0}, r"^max_iterations must be an integer >= 1, got 0$"),
+    ({"max_iterations": 2.5}, r"^max_iterations must be an integer >= 1, got 2\.5$"),
+    ({"max_iterations": True}, r"^max_iterations must be an integer >= 1, got True$"),
+    ({"simplify_steps": -1}, r"^simplify_steps must be an integer >= 0, got -1$"),
+    ({"timeout": 0.0}, r"^timeout must be > 0 s, got 0\.0$"),
+    ({"timeout": float("nan")}, r"^timeout must be > 0 s, got nan$"),
+    ({"resolution": -0.1}, r"^resolution must be > 0 rad, got -0\.1$"),
+    ({"range": -1.0}, r"^range must be >= 0 rad, got -1\.0$"),
+])
+def test_planner_options_are_validated(options, message):
+    with pytest.raises(ValueError, match=message):
+        PlannerOptions(**options)
 
 
 def test_scaled_limits_are_respected_and_slower():
