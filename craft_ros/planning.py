@@ -178,6 +178,14 @@ class PlanInfo:
     waypoints: int
 
 
+class _Stop(StrEnum):
+    """What ended a _WorkBudget."""
+
+    RUNNING = "running"
+    WORK = "work"  # its evaluations were used up
+    WALL_CLOCK = "wall_clock"  # its deadline passed first
+
+
 class _WorkBudget:
     """An OMPL termination condition that counts its evaluations: true once `steps` have been
     evaluated, or (with a deadline) once the wall clock passes it; `ended` says which."""
@@ -185,16 +193,16 @@ class _WorkBudget:
     def __init__(self, steps: int, deadline: float | None = None) -> None:
         self.steps, self.deadline = steps, deadline
         self.evaluations = 0
-        self.ended = ""  # "", "iterations" or "time"
+        self.ended = _Stop.RUNNING
 
     def __call__(self) -> bool:
-        if self.ended:
+        if self.ended is not _Stop.RUNNING:
             return True
         if self.evaluations >= self.steps:
-            self.ended = "iterations"
+            self.ended = _Stop.WORK
             return True
         if self.deadline is not None and time.perf_counter() >= self.deadline:
-            self.ended = "time"
+            self.ended = _Stop.WALL_CLOCK
             return True
         self.evaluations += 1
         return False
@@ -327,20 +335,20 @@ def plan_joint_path(
 
     with _ompl_quiet():
         t0 = time.perf_counter()
-        # RRTConnect evaluates the condition once per iteration (and not in between).
+        # RRTConnect evaluates the condition once per iteration: it counts iterations.
         budget = _WorkBudget(opt.max_iterations, t0 + opt.timeout)
         status = ss.solve(ob.PlannerTerminationCondition(budget))
         t_plan = time.perf_counter() - t0
         if not ss.haveExactSolutionPath():
             done = f"after {budget.evaluations} iterations in {t_plan:.2f} s"
-            if budget.ended == "iterations":
+            if budget.ended is _Stop.WORK:
                 raise PlanningError(PlanningFailure.ITERATION_LIMIT,
                                     f"no path within {opt.max_iterations} RRTConnect iterations "
                                     f"({t_plan:.2f} s)")
-            if budget.ended == "time":
+            if budget.ended is _Stop.WALL_CLOCK:
                 raise PlanningError(PlanningFailure.TIMEOUT,
                                     f"the {opt.timeout:.2f} s safety cap ended RRTConnect {done}"
-                                    f" (budget {opt.max_iterations}): the machine is overloaded")
+                                    f" (budget {opt.max_iterations}): a slow or loaded machine")
             raise PlanningError(PlanningFailure.NO_PATH,
                                 f"OMPL RRTConnect: {status.asString()} {done}")
         raw = np.array([to_np(s) for s in ss.getSolutionPath().getStates()])
@@ -360,7 +368,7 @@ def plan_joint_path(
             raise PlanningError(PlanningFailure.NO_PATH,
                                 "the planned path fails the fine-resolution re-check")
     if info:
-        info(PlanInfo(seed, budget.evaluations, simp.evaluations, bool(simp.ended), t_plan,
+        info(PlanInfo(seed, budget.evaluations, simp.evaluations, simp.ended is _Stop.WORK, t_plan,
                       t_simp, len(raw), len(path)))
     return path
 
