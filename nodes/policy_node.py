@@ -44,6 +44,7 @@ from craft_ros.errors import ConfigError, CraftError
 from craft_ros.geometry import Pose
 from craft_ros.kinematics import Q_MAX, Q_MIN, IKError, IKOptions, solve_ik
 from craft_ros.observation import TargetTracker, state_observation
+from craft_ros.ticks import TickGrid, newest_before
 from craft_ros.trajectory import JointTrajectory
 from msgs_py import contract as c
 from msgs_py.contract import GRIPPER_CLOSED_WIDTH, GRIPPER_OPEN_WIDTH
@@ -98,8 +99,7 @@ class PolicyNode(LoopNode):
         self._ee_stamp = -1
         self.instruction = ""
         self.active = False
-        self.period_ns = round(1e9 / self.config.rate_hz)
-        self._next_tick_ns = 0
+        self.ticks = TickGrid.at_rate(self.config.rate_hz)
         self._begin_ns: int | None = None  # the episode's first tick, once it has come
         self._detections: deque[tuple[int, tuple[float, float, float]]] = deque(maxlen=8)
         # Subscription order is callback order among messages ready together: the episode
@@ -149,22 +149,19 @@ class PolicyNode(LoopNode):
         if self.joints is None:
             return
         stamp = from_time(self.joints.header.stamp)
-        if stamp != self._ee_stamp or stamp < self._next_tick_ns:
-            return
-        self._next_tick_ns = (stamp // self.period_ns + 1) * self.period_ns
-        self.step(stamp)
+        if stamp == self._ee_stamp and self.ticks.due(stamp):
+            self.step(stamp)
 
     def detection(self, stamp_ns: int) -> tuple[float, float, float] | None:
         """The newest detection of a table frame from this episode stamped before stamp_ns."""
         if self._begin_ns is None:
             return None
-        found = [p for t, p in self._detections if self._begin_ns <= t < stamp_ns]
-        return found[-1] if found else None
+        return newest_before(self._detections, stamp_ns, self._begin_ns)
 
     def image_before(self, camera: str, stamp_ns: int) -> Any | None:
         """The newest image of a camera stamped before stamp_ns."""
-        found = [im for im in self.images[camera] if from_time(im.header.stamp) < stamp_ns]
-        return found[-1] if found else None
+        return newest_before(((from_time(im.header.stamp), im) for im in self.images[camera]),
+                             stamp_ns)
 
     def on_episode(self, msg: String) -> None:
         try:
