@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import time
+from collections import deque
 from collections.abc import Callable, Iterator
 
 import numpy as np
@@ -20,6 +21,7 @@ from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from craft_ros.kinematics import Q_MAX, Q_MIN
+from craft_ros.ticks import newest_before
 from craft_ros.trajectory import JointTrajectory
 from msgs_py import contract as c
 from msgs_py.messages import from_time, header, to_time
@@ -63,6 +65,7 @@ class ArmInterface:
         self.dq: FloatArray | None = None
         self.width = 0.0
         self.stamp_ns = 0
+        self.widths: deque[tuple[int, float]] = deque(maxlen=512)  # (stamp, opening)
         subscription(node, c.JOINT_STATES, self._on_joints)
         self.pub_traj = publisher(node, c.ARM_TRAJECTORY)
         self.pub_grip = publisher(node, c.GRIPPER_COMMAND)
@@ -80,6 +83,11 @@ class ArmInterface:
         except (KeyError, IndexError):
             return
         self.stamp_ns = from_time(msg.header.stamp)
+        self.widths.append((self.stamp_ns, self.width))
+
+    def width_at(self, stamp_ns: int) -> float | None:
+        """The fingertip opening measured at or just before stamp_ns, while still held."""
+        return newest_before(self.widths, stamp_ns + 1)
 
     def wait_ready(self, timeout_s: float = 60.0) -> None:
         """Wait for the first joint state."""

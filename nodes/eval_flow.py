@@ -15,6 +15,7 @@ from craft_ros.approach import ApproachError, ApproachParams, sample_approach
 from craft_ros.collision import CollisionChecker
 from craft_ros.episode import EpisodeSummary, episode_id
 from craft_ros.evaluation import ReleaseWatch, TraceRecorder, score_trial
+from craft_ros.geometry import Pose
 from craft_ros.grasp_planning import workspace_scene
 from craft_ros.instructions import instruction_for
 from craft_ros.motion import MotionKind
@@ -62,28 +63,28 @@ class EvalFlow:
                                  instruction_for(target, rng),
                                  info={"init": init, "policy": cfg.policy})
         arm.hand_off(None if near else settled_ns)
+        start_ns = arm.stamp_ns  # random init: the hold point, the same step in every run
         wall0 = time.perf_counter()
         self.recorder.begin(summary)
         arm.resume()  # the policy takes over from here
         trace = TraceRecorder.of(target, list(truth.object_poses()))
         watch = ReleaseWatch()
-        start_ns = self.node.now_ns()
         end = start_ns + int(cfg.max_trial_s * 1e9)
-        last = 0
-        while self.node.now_ns() < end:
-            self.sim.wait_settled(last)  # the next ground-truth sample
-            last = truth.stamp_ns
-            poses = truth.object_poses()
-            ee = self.ee.pose
-            if arm.q is None or ee is None:
-                continue
-            trace.add(ee.position, arm.width, poses)
-            if watch.released(last, poses[target].position, arm.width):
-                break  # placed and released: the trial is over
+        # Unpaced: the referee reads each ground-truth sample with the hand pose and opening
+        # of the same stamp, so its verdict does not depend on how far the sim ran meanwhile.
+        last = truth.stamp_ns - 1  # the settled sample is the first
+        while True:
+            last, poses = self.next_sample(last)
+            ee, width = self.ee.at(last), arm.width_at(last)
+            if ee is None or width is None:
+                continue  # older than what is held: cannot happen unless the node stalls
+            trace.add(ee.position, width, poses)
+            if watch.released(last, poses[target].position, width) or last >= end:
+                break  # placed and released, or out of time: the trial is over
+        wall_s = time.perf_counter() - wall0
         score, outcome, facts = score_trial(trace.trace())
         info = {"outcome": outcome.value, **{k: round(v, 4) for k, v in facts.items()},
-                "trial_wall_s": round(time.perf_counter() - wall0, 3),
-                "trial_sim_s": round((self.node.now_ns() - start_ns) / 1e9, 3)}
+                "trial_wall_s": round(wall_s, 3), "trial_sim_s": round((last - start_ns) / 1e9, 3)}
         self.recorder.end(summary, outcome.value == "success", score, **info)
         if cfg.results:
             row = {**summary.to_dict(), "success": outcome.value == "success", "score": score,
@@ -91,6 +92,16 @@ class EvalFlow:
             append_line(Path(cfg.results), json.dumps(row, sort_keys=True))
         self.node.get_logger().info(f"{summary.episode_id}: {target} -> {outcome.value}, "
                                     f"score {score}")
+
+    def next_sample(self, after_ns: int) -> tuple[int, dict[str, Pose]]:
+        """The next ground-truth sample after after_ns (its stamp and poses), once the joint
+        state and hand pose of that stamp have arrived too."""
+        truth, arm, ee = self.truth, self.arm, self.ee
+        self.node.spin_until(lambda: truth.stamp_ns > after_ns, 60.0, "ground truth")
+        stamp, poses = truth.stamp_ns, truth.object_poses()
+        self.node.spin_until(lambda: min(arm.stamp_ns, ee.stamp_ns) >= stamp, 60.0,
+                             "the joint state of a ground-truth sample")
+        return stamp, poses
 
     def bring_near(self, target: str, rng: np.random.Generator) -> str:
         """Move the end effector within 0.15 m of the target before the trial; the init it
