@@ -93,6 +93,26 @@ class ArmInterface:
         """Wait for the first joint state."""
         self.node.spin_until(lambda: self.q is not None, timeout_s, "joint states")
 
+    def wait_ready_held(self, timeout_s: float = 10.0,
+                        also: Callable[[], bool] = lambda: True) -> None:
+        """Wait for the first joint state (and also()) in a node serving a request sent while
+        the requester holds the sim: a sim paused before this node first heard from it
+        publishes nothing, so it runs until they have arrived here and is held again (only
+        ever before a node's first request)."""
+        def ready() -> bool:
+            return self.q is not None and also()
+
+        try:
+            self.node.spin_until(ready, min(timeout_s, 1.0), "joint states")
+            return
+        except NodeTimeoutError:
+            pass
+        self.pause(False)
+        try:
+            self.node.spin_until(ready, timeout_s, "joint states and the planning scene")
+        finally:
+            self.pause(True)
+
     def current(self) -> FloatArray:
         """Measured arm joints, clamped into the planner's limits when just outside them."""
         if self.q is None:

@@ -90,8 +90,7 @@ class GraspExecutorNode(LoopNode):
 
     def grasp(self, req: GraspRequest) -> GraspStatus:
         """g_app -> g, close, lift; the outcome."""
-        self.arm.wait_ready(10.0)
-        self.spin_until(self.scene_source.ready, 10.0, "a planning scene")
+        self.arm.wait_ready_held(10.0, self.scene_source.ready)
         scene = self.scene_source.scene()
         if req.target not in {b.name for b in scene.boxes}:
             raise CraftError(f"target {req.target} is not in the planning scene")

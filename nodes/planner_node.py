@@ -124,8 +124,7 @@ class PlannerNode(LoopNode):
     def serve(self, req: MotionRequest) -> None:
         """Plan (sim paused), execute and report one request."""
         try:
-            self.arm.wait_ready(10.0)
-            self.spin_until(self.scene_source.ready, 10.0, "a planning scene")
+            self.arm.wait_ready_held(10.0, self.scene_source.ready)
         except CraftError as e:
             self.report(MotionStatus(req.request_id, MotionState.FAILED, str(e)))
             return
