@@ -47,6 +47,7 @@ class EvaluatorNode(LoopNode):
 
         self.side.arm.wait_ready(60.0)
         self.spin_until(connected, 60.0, "the policy graph to connect")
+        self.side.recorder.wait_hearing_sim()
         self.side.recorder.set_stage(Stage.IDLE)
         seeds = (SeedQueueClient(self).seeds() if cfg.seed_queue  # a Ray worker
                  else (cfg.first_seed + i * cfg.seed_stride for i in range(cfg.trials)))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from craft_ros.episode import (
@@ -16,8 +17,14 @@ from craft_ros.episode import (
 )
 from craft_ros.types import Stage
 from msgs_py import contract as c
-from msgs_py.messages import json_string
-from nodes.common import FatalNodeError, LoopNode, message_subscription, publisher
+from msgs_py.messages import from_time, json_string
+from nodes.common import (
+    FatalNodeError,
+    LoopNode,
+    message_subscription,
+    publisher,
+    subscription,
+)
 
 
 class RecorderError(FatalNodeError):
@@ -40,11 +47,23 @@ class RecorderClient:
         self.pub_instruction = publisher(node, c.INSTRUCTION)
         self.pub_episode = publisher(node, c.EPISODE)
         message_subscription(node, c.RECORDER_STATUS, RecorderStatus, self._on_status)
+        self.progress_ns = 0
+        subscription(node, c.RECORDER_PROGRESS, self._on_progress)
         self._open = ""  # the episode the recorder is writing
         node.wait_guards.append(self.check)
 
     def _on_status(self, status: RecorderStatus) -> None:
         self.status = status
+
+    def _on_progress(self, msg: Clock) -> None:
+        self.progress_ns = max(self.progress_ns, from_time(msg.clock))
+
+    def wait_hearing_sim(self) -> None:
+        """With record, wait until the recorder has sim time: one that came up late, after
+        the sim was held, would otherwise open an episode at time 0."""
+        if self.record:
+            self.node.spin_until(lambda: self.progress_ns > 0, 60.0,
+                                 "the recorder to hear the sim")
 
     def check(self) -> None:
         """RecorderError if the recorder failed while writing the open episode."""

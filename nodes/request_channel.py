@@ -32,6 +32,13 @@ class RequestChannel(Generic[R]):
     def _on_result(self, result: R) -> None:
         self.results[self._request_id(result)] = result
 
+    def wait_served(self, timeout_s: float) -> None:
+        """Wait until a node subscribes to the requests. Its other subscriptions (joint
+        states) are matched in the same discovery, so it hears the sim before any hold."""
+        topic = self._pub.topic_name
+        self.node.spin_until(lambda: self._pub.get_subscription_count() > 0, timeout_s,
+                             f"a node serving {topic}")
+
     def ask(self, request: Callable[[str], Message], what: str,
             final: Callable[[R], bool] = lambda _: True) -> R:
         """Send request(<new id>) and wait for its first result that is final."""

@@ -21,6 +21,7 @@ craft_ros.task.
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 from craft_ros.task import Counts, EpisodeIds, TaskManagerConfig, scene_seeds
 from craft_ros.types import EpisodeKind, Stage
@@ -31,6 +32,7 @@ from nodes.full_flow import FullFlow
 from nodes.grasp_client import GraspClient
 from nodes.parameters import declare_config
 from nodes.poses import LatestPose
+from nodes.request_channel import RequestChannel
 from nodes.scene_sources import GroundTruthScene
 from nodes.seed_queue import SeedQueueClient
 from nodes.srp_flow import SrpFlow
@@ -53,15 +55,21 @@ class TaskManagerNode(LoopNode):
         self.counts = Counts()
         self.ids = episodes = EpisodeIds(cfg.episode_prefix, cfg.split, cfg.taken_ids)
         self.flow: FullFlow | SrpFlow
+        self.servers: tuple[RequestChannel[Any], ...]
         if truth is None:
             self.flow = SrpFlow(side, cfg, approaches, ee, episodes, self.counts)
+            self.servers = (side.motion.channel, approaches.channel)
         else:
             self.flow = FullFlow(side, cfg, grasper, truth, episodes, self.counts)
+            self.servers = (side.motion.channel, grasper.channel)
 
     def run(self) -> None:
         """Collect every episode, then return (the process exits 0)."""
         cfg = self.config
         self.side.arm.wait_ready(60.0)
+        for server in self.servers:  # before the first hold of the sim (see wait_served)
+            server.wait_served(60.0)
+        self.side.recorder.wait_hearing_sim()
         self.side.recorder.set_stage(Stage.IDLE)
         recorded = 0
         seeds = (SeedQueueClient(self).seeds(self.ids) if cfg.seed_queue  # a Ray worker

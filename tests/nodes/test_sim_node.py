@@ -180,8 +180,13 @@ def test_executes_joint_trajectory_and_gripper_command(launch, probe_factory):
                                                time_from_start=to_time(int(a * 1.5e9))))
     traj_pub.publish(msg)
     grip_pub.publish(Float64(data=0.02))
-    t_sent = from_time(js[-1].header.stamp)
-    assert probe.spin_until(lambda: from_time(js[-1].header.stamp) - t_sent > 3e9, timeout=60)
+    # The sim runs free, so this probe may see it late: wait for the arm at rest, then 1 s more.
+    n = len(js)
+    assert probe.spin_until(lambda: len(js) > n and np.max(np.abs(js[-1].velocity[:7])) < 1e-3
+                            and np.max(np.abs(np.array(js[-1].position[:7]) - q0)) > 0.1,
+                            timeout=60)
+    t_rest = from_time(js[-1].header.stamp)
+    assert probe.spin_until(lambda: from_time(js[-1].header.stamp) - t_rest > 1e9, timeout=60)
     final = np.array(js[-1].position)
     np.testing.assert_allclose(final[:7], goal, atol=0.01)
     assert final[7] + final[8] == pytest.approx(0.02, abs=0.002)
