@@ -76,11 +76,12 @@ class EvalFlow:
         while True:
             last, poses = self.next_sample(last)
             ee, width = self.ee.at(last), arm.width_at(last)
-            if ee is None or width is None:
-                continue  # older than what is held: cannot happen unless the node stalls
-            trace.add(ee.position, width, poses)
-            if watch.released(last, poses[target].position, width) or last >= end:
-                break  # placed and released, or out of time: the trial is over
+            if ee is not None and width is not None:  # None: older than the history holds
+                trace.add(ee.position, width, poses)
+                if watch.released(last, poses[target].position, width):
+                    break  # placed and released: the trial is over
+            if last >= end:
+                break  # out of time
         wall_s = time.perf_counter() - wall0
         score, outcome, facts = score_trial(trace.trace())
         info = {"outcome": outcome.value, **{k: round(v, 4) for k, v in facts.items()},

@@ -156,7 +156,13 @@ def test_an_interrupted_evaluation_resumes_the_missing_trials_only(
     for row in (rerun, first):
         row["info"].pop("trial_wall_s")
         row.pop("episode_id")  # a resumed run's ids say so
+    # Outcome, score and sim duration repeat exactly; the measured facts to 1 cm (contact is
+    # not yet bit-exact: see the README's lockstep paragraph).
+    facts = ("closest_m", "lift_m", "other_moved_m", "path_m")
     diff = {k: (rerun["info"].get(k), v) for k, v in first["info"].items()
-            if rerun["info"].get(k) != v}
+            if (abs(rerun["info"][k] - v) > 0.01 if k in facts else rerun["info"].get(k) != v)}
     assert not diff, f"rerun vs first: {diff}"
+    for row in (rerun, first):
+        for k in facts:
+            row["info"].pop(k)
     assert rerun == first
