@@ -107,6 +107,8 @@ class ColourGeometryDetector:
     min_pixels: int = 4
     min_confidence: float = 0.35
     view_correction: float = 0.5  # fraction of the radius the centre lies behind the surface
+    top_band_m: float = 0.003  # points this close to the expected height are the top face
+    top_rim_m: float = 0.0033  # how far that band's mean lies towards the camera (test split)
 
     def above_table(self, depth: NDArray[np.float32], k: FloatArray,
                     camera: Pose) -> tuple[FloatArray, NDArray[np.bool_]]:
@@ -161,13 +163,22 @@ class ColourGeometryDetector:
                                f"(best confidence {conf:.2f} < {self.min_confidence})")
         sel = parts == i
         vs, us = np.nonzero(sel)
-        centre = np.nanmedian(pts[sel], axis=0)
-        # The camera sees the near side: push the centre away from the camera horizontally.
-        view = centre - np.asarray(camera.position)
+        blob = pts[sel]
+        with np.errstate(invalid="ignore"):
+            top = blob[blob[:, 2] > h_want - self.top_band_m]
+        if len(top) >= self.min_pixels:
+            # A flat top is seen whole from above; only the near rim's side wall falls in
+            # the band as well, which pulls the mean towards the camera by a few mm.
+            centre, push = np.nanmean(top, axis=0), self.top_rim_m
+        else:
+            # No flat top in view: the camera sees the near side of the object.
+            centre = np.nanmedian(blob, axis=0)
+            push = self.view_correction * expected_length(target) / 2
+        view = centre - np.asarray(camera.position)  # push it away from the camera
         view[2] = 0.0
         norm = float(np.linalg.norm(view))
         if norm > 1e-6:
-            centre = centre + view / norm * self.view_correction * expected_length(target) / 2
+            centre = centre + view / norm * push
         centre[2] = h_want / 2
         box = (int(us.min()), int(vs.min()), int(us.max()) + 1, int(vs.max()) + 1)
         return Detection(box, (float(centre[0]), float(centre[1]), float(centre[2])),

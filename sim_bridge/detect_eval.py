@@ -31,6 +31,7 @@ def evaluate_detector(scenes: int = 200, split: Split = Split.TEST, seed: int = 
     world = SimWorld(CameraConfig(width, height), np.random.default_rng(seed))
     k = world.camera.intrinsics()
     errors: list[float] = []
+    signed: dict[str, list[np.ndarray]] = {}
     misses: list[dict[str, Any]] = []
     t0 = time.perf_counter()
     detect_s = 0.0
@@ -46,8 +47,9 @@ def evaluate_detector(scenes: int = 200, split: Split = Split.TEST, seed: int = 
             if isinstance(result, NoDetection):
                 misses.append({"seed": seed + i, "target": obj.name, "reason": result.reason})
             else:
-                gt = object_centre(world, obj.name)
-                errors.append(float(np.linalg.norm(np.array(result.position) - gt)))
+                d = np.array(result.position) - object_centre(world, obj.name)
+                errors.append(float(np.linalg.norm(d)))
+                signed.setdefault(obj.name, []).append(d)
             if echo is not None and (i + 1) % 20 == 0:
                 print(f"detector: {i + 1}/{scenes} scenes", file=echo, flush=True)
     finally:
@@ -61,6 +63,9 @@ def evaluate_detector(scenes: int = 200, split: Split = Split.TEST, seed: int = 
         "median_error_m": float(np.median(e)),
         "p90_error_m": float(np.percentile(e, 90)),
         "max_error_m": float(np.max(e)),
+        # Mean signed error per target: a detector's bias moves every SRP approach it places.
+        "bias_m": {name: [round(float(v), 5) for v in np.mean(d, axis=0)]
+                   for name, d in sorted(signed.items())},
         "detect_ms_per_frame": 1000 * detect_s / scenes,
         "wall_s": time.perf_counter() - t0,
         "misses": misses,

@@ -59,9 +59,17 @@ class CameraConfig:
             raise ConfigError(f"need 0 < near < far, got near={self.near} far={self.far}")
 
     def intrinsics(self) -> NDArray[np.float64]:
-        """K of the images PyBullet renders (pixel centres at integer coordinates)."""
+        """K of the images TinyRenderer renders, in the ROS/OpenCV convention (pixel centres at
+        integer coordinates).
+
+        TinyRenderer samples each pixel at a corner and flips rows bottom-up: pixel (u, v)
+        shows the ray through the point (u, v + 1) of the image plane, counted in pixels
+        from its top-left corner, where centred samples would be at (u + 0.5, v + 0.5).
+        Hence cx = W/2 and cy = H/2 - 1, not (W-1)/2 and (H-1)/2 (measured in
+        tests/sim_bridge/test_camera.py; at 128 px the old K moved detections by 4-7 mm).
+        """
         fy = 0.5 * self.height / math.tan(math.radians(self.fov_deg) / 2)
-        return np.array([[fy, 0.0, (self.width - 1) / 2], [0.0, fy, (self.height - 1) / 2],
+        return np.array([[fy, 0.0, self.width / 2], [0.0, fy, self.height / 2 - 1],
                          [0.0, 0.0, 1.0]])
 
 
