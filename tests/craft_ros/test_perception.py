@@ -51,8 +51,12 @@ def test_back_project_inverts_the_pinhole():
 def test_detector_accuracy_on_test_scenes():
     result = evaluate_detector(30, Split.TEST, seed=300, echo=None)
     assert result["detection_rate"] >= 0.9, result["misses"]
-    assert result["median_error_m"] <= 0.02
-    assert result["p90_error_m"] <= 0.04
+    # Measured 2.0 and 4.5 mm (before the intrinsics fix and the top-face centre: 6.8, 13.0).
+    assert result["median_error_m"] <= 0.004
+    assert result["p90_error_m"] <= 0.008
+    # Unbiased on the study's tasks: an SRP approach sits where a demonstration's would.
+    for name in ("yellow_can", "green_cylinder", "grey_puck"):
+        assert np.linalg.norm(result["bias_m"][name]) <= 0.002, (name, result["bias_m"][name])
 
 
 def test_absent_target_is_not_detected_with_a_reason():
