@@ -587,8 +587,12 @@ def collect_on_ray(config: CollectConfig, bags: BagState, max_restarts: int,
     config = replace(config, out=config.out.resolve(),
                      grasp_cache=config.grasp_cache.resolve())
     need = config.episodes - len(bags.done_seeds)
+    # The local pool's budget: (episodes + done) * 4 scene indices from the first seed, done
+    # ones skipped. A resume may retry scenes that were discarded before, so counting only
+    # `need` scenes could spend it all on them.
+    done = len(bags.done_seeds)
     plan = QueuePlan(config.out, config.split, need, config.seed, bags.done_seeds,
-                     max_scenes=need * 4)
+                     max_scenes=(config.episodes + done) * 4 - done)
     if need <= 0:
         return ClusterRun()
     return drive(target, CollectJob(config, max_restarts), plan, echo,
