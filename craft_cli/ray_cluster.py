@@ -58,6 +58,7 @@ from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import append_index, read_sidecar
 from craft_ros.episode import BagStatus, episode_id, next_attempt
 from craft_ros.errors import ConfigError
+from craft_ros.task import TaskManagerConfig, scene_budget
 from craft_ros.types import Split
 from launch_py.description import LaunchDescription
 from launch_py.domains import ros_environment
@@ -579,6 +580,15 @@ def _node_rates(state: dict[str, Any], t0: float) -> str:
     return "; " + ", ".join(f"{n} {k / minutes:.1f}/min" for n, k in sorted(per.items()))
 
 
+def collection_plan(config: CollectConfig, bags: BagState) -> QueuePlan:
+    """The queue of `craft collect --ray`: the local pool's scenes and budget (the queue
+    counts fresh scenes only, so the done ones come off the budget)."""
+    done = len(bags.done_seeds)
+    budget = scene_budget(config.episodes, done, TaskManagerConfig.max_scenes_factor) - done
+    return QueuePlan(config.out, config.split, config.episodes - done, config.seed,
+                     bags.done_seeds, max_scenes=budget)
+
+
 def collect_on_ray(config: CollectConfig, bags: BagState, max_restarts: int,
                    echo: TextIO) -> ClusterRun:
     """`craft collect --ray`: the queue's seeds, the local pool's worker graph on each actor."""
@@ -586,14 +596,8 @@ def collect_on_ray(config: CollectConfig, bags: BagState, max_restarts: int,
     assert target is not None
     config = replace(config, out=config.out.resolve(),
                      grasp_cache=config.grasp_cache.resolve())
-    need = config.episodes - len(bags.done_seeds)
-    # The local pool's budget: (episodes + done) * 4 scene indices from the first seed, done
-    # ones skipped. A resume may retry scenes that were discarded before, so counting only
-    # `need` scenes could spend it all on them.
-    done = len(bags.done_seeds)
-    plan = QueuePlan(config.out, config.split, need, config.seed, bags.done_seeds,
-                     max_scenes=(config.episodes + done) * 4 - done)
-    if need <= 0:
+    plan = collection_plan(config, bags)
+    if plan.need <= 0:
         return ClusterRun()
     return drive(target, CollectJob(config, max_restarts), plan, echo,
                  f"collecting {config.episodes} {config.mode.value} episodes "

@@ -164,12 +164,11 @@ class ColourGeometryDetector:
         sel = parts == i
         vs, us = np.nonzero(sel)
         blob = pts[sel]
-        with np.errstate(invalid="ignore"):
-            top = blob[blob[:, 2] > h_want - self.top_band_m]
+        top = blob[blob[:, 2] > h_want - self.top_band_m]  # blob points are finite
         if len(top) >= self.min_pixels:
             # A flat top is seen whole from above; only the near rim's side wall falls in
             # the band as well, which pulls the mean towards the camera by a few mm.
-            centre, push = np.nanmean(top, axis=0), self.top_rim_m
+            centre, push = top.mean(axis=0), self.top_rim_m
         else:
             # No flat top in view: the camera sees the near side of the object.
             centre = np.nanmedian(blob, axis=0)

@@ -111,12 +111,19 @@ def stream_rng(seed: int, split: Split, stream: int) -> np.random.Generator:
     return np.random.default_rng([seed, split.stream, stream])
 
 
+def scene_budget(episodes: int, n_done: int, max_scenes_factor: int) -> int:
+    """How many scene indices a collection of `episodes` (n_done of them complete already)
+    may try before it gives up; the done ones are among them and skipped. A resume retries
+    scenes discarded before, so the budget grows with what is done, not with what is left."""
+    return (episodes + n_done) * max_scenes_factor
+
+
 def scene_seeds(first_seed: int, stride: int, episodes: int, done: frozenset[int],
                 max_scenes_factor: int) -> Iterator[int]:
     """The seeds a worker tries, in order: first_seed, first_seed + stride, ..., skipping
-    those with a complete bag (done), for at most (episodes + len(done)) * max_scenes_factor
-    scenes. The caller stops once it has recorded its episodes."""
-    for k in range((episodes + len(done)) * max_scenes_factor):
+    those with a complete bag (done), within scene_budget. The caller stops once it has
+    recorded its episodes."""
+    for k in range(scene_budget(episodes, len(done), max_scenes_factor)):
         seed = first_seed + k * stride
         if seed not in done:
             yield seed

@@ -20,9 +20,11 @@ def empty_table(request: pytest.FixtureRequest) -> Iterator[SimWorld]:
     """A world whose objects are moved out of sight: only the table and the arm remain."""
     width, height = request.param
     world = SimWorld(CameraConfig(width, height), np.random.default_rng(0))
-    world.reset(sample_scene(0, Split.TEST, objects_in(ObjectSet.SEEN)))
-    for body in world._objects.values():
-        world.client.resetBasePositionAndOrientation(body, (5.0, 5.0, -5.0), (0, 0, 0, 1))
+    scene = sample_scene(0, Split.TEST, objects_in(ObjectSet.SEEN))
+    world.reset(scene)
+    for placed in scene.objects:
+        world.client.resetBasePositionAndOrientation(world.bodies[placed.name], (5.0, 5.0, -5.0),
+                                                     (0, 0, 0, 1))
     try:
         yield world
     finally:
