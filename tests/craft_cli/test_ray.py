@@ -27,7 +27,8 @@ from craft_ros.episode import BagStatus
 pytestmark = pytest.mark.graph
 
 CRAFT = [sys.executable, "-c", "from craft_cli.main import main; main()"]
-SRP = ("--mode", "srp", "--seed", "2")  # (seed 1 has no answer from the sampler in 60 s here)
+SRP = ("--mode", "srp", "--seed", "22")  # 22-25 give episodes in every run seen; a scene
+# without one (3, say) may be discarded before the test removes the node that records it
 RUN_TIMEOUT = 900.0  # wall seconds for a few SRP episodes on a loaded 2-core machine
 
 
