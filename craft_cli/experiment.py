@@ -30,7 +30,13 @@ from craft_ros.evaluation import (
     paired_outcomes,
     summarize_trials,
 )
-from craft_ros.experiment import Arm, ArmKind, StudyDesign
+from craft_ros.experiment import (
+    Arm,
+    ArmKind,
+    StudyDesign,
+    evaluation_source,
+    training_source,
+)
 from craft_ros.types import EpisodeKind, Split
 
 
@@ -56,11 +62,16 @@ class ExperimentConfig:
     mixture_p: tuple[float, ...] = (0.0, 0.33, 0.5, 0.67, 0.8, 0.9)
     novel: str = ""  # an object with SRP-only data; "": no novel-target arms
     novel_n2: int = 0  # its SRP episodes; 0: srp_ratio * min(n1)
+    upper_n1: tuple[int, ...] = ()  # sweep points with the upper bound (if in arms); (): all
     train_seeds: tuple[int, ...] = (0,)
     policy: str = "state"  # state (the CPU default) or vision
     train_steps: int = 6000  # state policy: optimiser steps, the same for every arm
     srp_tail_min: int = 0  # state policy: StepConfig.srp_tail_min, the same for every arm
     shift_m: float = 0.12  # state policy: StateTrainConfig.shift_m (0: no translation aug.)
+    # State policy: episodes held out for a validation loss. 0 by default: the checkpoint is
+    # the final step's, so validation decides nothing, and holding out would take different
+    # full-stage demonstrations from different arms (a fifth of a task's PIP data at N1 = 5).
+    val_fraction: float = 0.0
     epochs: int = 10  # vision policy
     batch_size: int = 64  # vision policy (the state policy uses its own default, 256)
     lr: float = 1e-3
@@ -69,7 +80,8 @@ class ExperimentConfig:
     bags: bool = False  # one bag per evaluation trial
     eval_split: Split = Split.ZEROSHOT
     eval_init: str = "random"
-    eval_trials: int = 200
+    eval_trials: int = 200  # per training seed, for the headline pair (smallest N1)
+    point_trials: int = 0  # per training seed, for every other arm; 0: eval_trials
     reference_split: Split | None = None  # also evaluated on this split (e.g. test)
     reference_trials: int = 0
     max_trial_s: float = 20.0
@@ -84,6 +96,10 @@ class ExperimentConfig:
         self.design()  # validates the arms
         if self.epochs < 1 or self.eval_trials < 1 or self.workers < 1 or self.train_steps < 1:
             raise ConfigError("need epochs, train_steps, eval_trials and workers >= 1")
+        if self.point_trials < 0:
+            raise ConfigError(f"point_trials must be >= 0, got {self.point_trials}")
+        if not 0.0 <= self.val_fraction < 0.5:
+            raise ConfigError(f"val_fraction must be in [0, 0.5), got {self.val_fraction}")
         if self.srp_tail_min < 0:
             raise ConfigError(f"srp_tail_min must be >= 0, got {self.srp_tail_min}")
         if self.shift_m < 0:
@@ -107,7 +123,8 @@ class ExperimentConfig:
             raise ConfigError(f"arms must be among wo_srp, w_srp, upper, got "
                               f"{list(self.arms)}") from None
         return StudyDesign(self.tasks, self.n1, kinds, self.srp_ratio, self.upper_ratio,
-                           self.mixture_total, self.mixture_p, self.novel, self.novel_n2)
+                           self.mixture_total, self.mixture_p, self.novel, self.novel_n2,
+                           self.upper_n1)
 
     @staticmethod
     def load(path: Path) -> ExperimentConfig:
@@ -125,7 +142,7 @@ class ExperimentConfig:
         if unknown:
             raise ConfigError(f"{path}: unknown keys {unknown}")
         try:
-            for key in ("tasks", "arms", "mixture_p", "train_seeds", "n1"):
+            for key in ("tasks", "arms", "mixture_p", "train_seeds", "n1", "upper_n1"):
                 if key in data:
                     v = data[key]
                     data[key] = tuple(v) if isinstance(v, list) else (v,)
@@ -194,7 +211,7 @@ def run_experiment(config: ExperimentConfig, out: Path,
     store = out / "episode_steps"  # one detector pass per bag, shared by every arm
     trained: set[str] = set()
     for arm in arms:
-        train_key = _train_key(arm, arms)
+        train_key = training_source(arm, arms).key
         mix_dir = out / "mix" / train_key
         # 2. Mix (the same full-stage draw in every arm of a sweep point: one stream per pool).
         if train_key not in trained and not (mix_dir / "manifest.json").exists():
@@ -216,7 +233,8 @@ def run_experiment(config: ExperimentConfig, out: Path,
                 if config.policy == "state":
                     train_state(mix_dir, run_dir,
                                 StateTrainConfig(steps=config.train_steps, seed=seed,
-                                                 shift_m=config.shift_m),
+                                                 shift_m=config.shift_m,
+                                                 val_fraction=config.val_fraction),
                                 StepConfig(srp_tail_min=config.srp_tail_min),
                                 resume=run_dir.exists(), progress=lambda line: _log(echo, line),
                                 show_bar=False, episode_store=store)
@@ -224,16 +242,22 @@ def run_experiment(config: ExperimentConfig, out: Path,
                     train(mix_dir, run_dir, epochs=config.epochs, resume=run_dir.exists(),
                           seed=seed, batch_size=config.batch_size, lr=config.lr)
                 timings[f"train_{train_key}_seed{seed}"] = time.monotonic() - t0
-            # 4. Evaluate on the same scene seeds in every arm (paired).
-            for split, trials in _splits(config):
+            # 4. Evaluate on the same scene seeds in every arm (paired); an arm that is
+            # another's mixture on the same objects reports that arm's evaluation.
+            if evaluation_source(arm, arms) is not arm:
+                continue
+            for split, trials in _splits(config, design, arm):
                 eval_dir = out / "eval" / arm.key / f"seed{seed}" / split.value
                 if (eval_dir / "eval_report.json").exists():
                     continue
                 _log(echo, f"{arm.key} seed {seed}: evaluating {trials} {split.value} trials")
                 t0 = time.monotonic()
+                # Each training seed meets scenes of its own (the same ones in every arm),
+                # so pooled trials are distinct scenes rather than one set seen 3 times.
+                first = config.seed + config.train_seeds.index(seed) * trials
                 report = evaluate(EvalConfig(
                     run=run_dir, split=split, init=config.eval_init, trials=trials,
-                    out=eval_dir, seed=config.seed, objects=arm.eval_objects,
+                    out=eval_dir, seed=first, objects=arm.eval_objects,
                     workers=config.workers, max_trial_s=config.max_trial_s, bags=config.bags,
                     resume=eval_dir.exists()), echo=echo)
                 if not report["complete"]:
@@ -251,19 +275,15 @@ def run_experiment(config: ExperimentConfig, out: Path,
     return results
 
 
-def _train_key(arm: Arm, arms: tuple[Arm, ...]) -> str:
-    """The arm whose training run this arm shares (the novel target's no-data arm is the
-    smallest sweep point's w/o SRP mixture; only what it is evaluated on differs)."""
-    if arm.kind is ArmKind.NOVEL_NONE:
-        for other in arms:
-            if (other.kind is ArmKind.WO_SRP and other.n1 == arm.n1
-                    and other.full_tasks == arm.full_tasks):
-                return other.key
-    return arm.key
-
-
-def _splits(config: ExperimentConfig) -> list[tuple[Split, int]]:
-    out = [(config.eval_split, config.eval_trials)]
+def _splits(config: ExperimentConfig, design: StudyDesign | None = None,
+            arm: Arm | None = None) -> list[tuple[Split, int]]:
+    """(split, trials per training seed) an arm is evaluated on: the headline pair gets
+    eval_trials, every other arm point_trials (if set)."""
+    trials = config.eval_trials
+    if arm is not None and design is not None and config.point_trials \
+            and arm not in design.headline():
+        trials = config.point_trials
+    out = [(config.eval_split, trials)]
     if config.reference_split is not None and config.reference_split != config.eval_split:
         out.append((config.reference_split, config.reference_trials))
     return out
@@ -292,11 +312,13 @@ def summarize_study(config: ExperimentConfig, arms: tuple[Arm, ...], out: Path
                                  "trajectories_per_task": arm.n1 + arm.n2,
                                  "eval_objects": list(arm.eval_objects), "splits": {},
                                  "sweep_n1": int(arm.key[3:5]) if arm.key.startswith("n1_")
-                                 else None}
+                                 else None,
+                                 "trained_as": training_source(arm, arms).key,
+                                 "evaluated_as": evaluation_source(arm, arms).key}
         for split, _trials in _splits(config):
             rows, per_seed, pairs = [], {}, {}
             for seed in config.train_seeds:
-                r = _rows(out, arm, seed, split)
+                r = _rows(out, evaluation_source(arm, arms), seed, split)
                 rows += r
                 s = summarize_trials(r)["overall"]
                 per_seed[str(seed)] = s["placed_rate"]  # type: ignore[index]
@@ -359,7 +381,10 @@ def results_table(results: dict[str, Any]) -> str:
         o = arm["splits"][split]["overall"]
         score = "-" if o["mean_score"] is None else f"{o['mean_score']:.2f}"
         objects = ", ".join(arm["eval_objects"])
-        lines.append(f"| {arm['label']} | {arm['n1']} | {arm['n2']} | {arm['p_srp']:.2f} | "
+        label = arm["label"]
+        if arm.get("evaluated_as", arm["key"]) != arm["key"]:
+            label += f" (the {arm['evaluated_as']} run)"
+        lines.append(f"| {label} | {arm['n1']} | {arm['n2']} | {arm['p_srp']:.2f} | "
                      f"{objects} | {_fmt_rate(o, 'placed_rate', 'placed_ci95')} | "
                      f"{_fmt_rate(o, 'success_rate', 'ci95')} | {score} | {o['trials']} |")
     if results["comparisons"]:

@@ -10,6 +10,10 @@ mixer). The study holds three groups:
 - the mixture curve: a fixed total T = N1 + N2 per task, p_srp = N2 / T from 0 towards 0.9;
 - the novel target: an object with no full-stage data, trained beside the full-stage data of
   the tasks, without ("none") and with ("srp") its SRP-only episodes, evaluated on it alone.
+
+Arms that are the same mixture (the mixture curve's p_srp = 0 is the upper bound at N1 =
+mixture_total / upper_ratio, its p_srp = 0.67 the w/ SRP arm at N1 = mixture_total / 3) share
+one training run, and one evaluation when they are evaluated on the same objects.
 """
 
 from __future__ import annotations
@@ -75,6 +79,7 @@ class StudyDesign:
     mixture_p: tuple[float, ...] = (0.0, 0.33, 0.5, 0.67, 0.8, 0.9)
     novel: str = ""  # "": no novel-target arm
     novel_n2: int = 0  # SRP episodes of the novel target; 0: srp_ratio * min(n1_sweep)
+    upper_n1: tuple[int, ...] = ()  # sweep points with an upper-bound arm; (): every one
 
     def __post_init__(self) -> None:
         if not self.tasks:
@@ -107,6 +112,9 @@ class StudyDesign:
             raise ConfigError(f"the novel target {self.novel} must not be a task")
         if self.novel_n2 < 0:
             raise ConfigError(f"novel_n2 must be >= 0, got {self.novel_n2}")
+        stray = sorted(set(self.upper_n1) - set(self.n1_sweep))
+        if stray:
+            raise ConfigError(f"upper_n1 {stray} are not sweep points {list(self.n1_sweep)}")
 
     def arms(self) -> tuple[Arm, ...]:
         """Every arm, in the order they run: the sweep, the mixture curve, the novel target."""
@@ -119,7 +127,7 @@ class StudyDesign:
                     out.append(Arm(key, kind, n1, 0, t, (), t))
                 elif kind is ArmKind.W_SRP:
                     out.append(Arm(key, kind, n1, self.srp_ratio * n1, t, t, t))
-                else:
+                elif not self.upper_n1 or n1 in self.upper_n1:
                     out.append(Arm(key, kind, self.upper_ratio * n1, 0, t, (), t))
         if self.mixture_total:
             total = self.mixture_total
@@ -147,6 +155,13 @@ class StudyDesign:
                 srp[task] = max(srp.get(task, 0), arm.n2)
         return full, srp
 
+    def headline(self) -> tuple[Arm, ...]:
+        """The arms of the smallest sweep point's w/o and w/ SRP comparison (the limited-PIP
+        regime the paper's claim is about), which get the most evaluation trials."""
+        n1 = min(self.n1_sweep)
+        return tuple(a for a in self.arms() if a.key in (f"n1_{n1:02d}/wo_srp",
+                                                        f"n1_{n1:02d}/w_srp"))
+
     def sweep_pairs(self) -> tuple[tuple[int, Arm, Arm], ...]:
         """(N1, w/o SRP, w/ SRP) at every sweep point that has both."""
         by_key = {a.key: a for a in self.arms()}
@@ -156,3 +171,18 @@ class StudyDesign:
             if wo is not None and w is not None:
                 pairs.append((n1, wo, w))
         return tuple(pairs)
+
+
+def training_source(arm: Arm, arms: tuple[Arm, ...]) -> Arm:
+    """The first arm of `arms` with the same mixture as `arm` (itself if none comes earlier):
+    the one whose training run it uses."""
+    same = (arm.n1, arm.n2, arm.full_tasks, arm.srp_tasks)
+    return next(a for a in arms if (a.n1, a.n2, a.full_tasks, a.srp_tasks) == same)
+
+
+def evaluation_source(arm: Arm, arms: tuple[Arm, ...]) -> Arm:
+    """The first arm with the same mixture evaluated on the same objects: the one whose
+    evaluation it reports."""
+    same = (arm.n1, arm.n2, arm.full_tasks, arm.srp_tasks, arm.eval_objects)
+    return next(a for a in arms
+                if (a.n1, a.n2, a.full_tasks, a.srp_tasks, a.eval_objects) == same)

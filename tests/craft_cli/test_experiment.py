@@ -117,3 +117,43 @@ def test_the_study_summary_pairs_scenes_tests_and_fits(tmp_path):
     plot_study(results, tmp_path)
     assert (tmp_path / "sweep.png").is_file()
     assert (tmp_path / "mixture.png").is_file()
+
+
+def test_a_shared_arm_reports_its_source_run_and_point_trials_apply_off_the_headline(tmp_path):
+    from craft_cli.experiment import _splits, results_table, summarize_study
+    from craft_ros.experiment import evaluation_source
+
+    config = ExperimentConfig(tasks=("yellow_can",), n1=(5,), mixture_total=15,
+                              mixture_p=(0.0, 0.67), eval_trials=20, point_trials=10)
+    design = config.design()
+    arms = design.arms()
+    # Trials per arm as run: a shared arm runs its source's evaluation.
+    trials = {a.key: _splits(config, design, evaluation_source(a, arms))[0][1] for a in arms}
+    assert trials == {"n1_05/wo_srp": 20, "n1_05/w_srp": 20, "n1_05/upper": 10,
+                      "mixture/p_00": 10, "mixture/p_67": 20}
+    placed = {"n1_05/wo_srp": 4, "n1_05/w_srp": 14, "n1_05/upper": 7}
+    for arm in arms:  # only the arms that run an evaluation have a report
+        if evaluation_source(arm, arms) is not arm:
+            continue
+        n = trials[arm.key]
+        rows = [{"seed": 100_000 + i, "object": "yellow_can",
+                 "score": float(i < placed[arm.key]), "success": i < placed[arm.key],
+                 "outcome": "success" if i < placed[arm.key] else "stuck"} for i in range(n)]
+        d = tmp_path / "eval" / arm.key / "seed0" / "zeroshot"
+        d.mkdir(parents=True)
+        (d / "eval_report.json").write_text(json.dumps({"trials": rows}))
+    results = summarize_study(config, arms, tmp_path)
+    p00 = results["arms"]["mixture/p_00"]
+    assert p00["evaluated_as"] == p00["trained_as"] == "n1_05/upper"
+    assert p00["splits"]["zeroshot"]["overall"]["placed_rate"] == pytest.approx(0.7)
+    assert results["arms"]["mixture/p_67"]["splits"]["zeroshot"]["overall"]["trials"] == 20
+    assert results["mixture_fit"]["placed_rate"] == [0.7, 0.7]
+    assert "| p_srp=0.00 (the n1_05/upper run) | 15 | 0 |" in results_table(results)
+
+
+def test_val_fraction_is_validated_and_off_by_default(tmp_path):
+    assert ExperimentConfig(tasks=("yellow_can",), n1=(5,)).val_fraction == 0.0
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("tasks: [yellow_can]\nn1: 5\nval_fraction: 0.5\n")
+    with pytest.raises(ConfigError, match=r"val_fraction must be in \[0, 0.5\), got 0.5$"):
+        ExperimentConfig.load(bad)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from craft_ros.errors import ConfigError
-from craft_ros.experiment import ArmKind, StudyDesign
+from craft_ros.experiment import ArmKind, StudyDesign, evaluation_source, training_source
 
 TASKS = ("yellow_can", "grey_puck")
 
@@ -52,6 +52,30 @@ def test_the_novel_target_has_srp_data_only_and_is_evaluated_alone():
     assert srp_needed["red_cylinder"] == 10
 
 
+def test_arms_with_the_same_mixture_share_one_training_and_one_evaluation():
+    d = StudyDesign(TASKS, (5, 10), mixture_total=15, mixture_p=(0.0, 0.33, 0.67, 0.8),
+                    novel="red_cylinder", upper_n1=(5,))
+    arms = d.arms()
+    by_key = {a.key: a for a in arms}
+    assert "n1_10/upper" not in by_key  # upper_n1 limits the upper bound to N1 = 5
+    trained = {a.key: training_source(a, arms).key for a in arms}
+    evaluated = {a.key: evaluation_source(a, arms).key for a in arms}
+    # p_srp = 0 at 15 is the upper bound at N1 = 5; p_srp = 0.67 is the w/ SRP arm there.
+    assert trained["mixture/p_00"] == evaluated["mixture/p_00"] == "n1_05/upper"
+    assert trained["mixture/p_67"] == evaluated["mixture/p_67"] == "n1_05/w_srp"
+    assert trained["mixture/p_33"] == evaluated["mixture/p_33"] == "mixture/p_33"
+    # The novel target's no-data arm is the w/o SRP policy, evaluated on the novel object.
+    assert trained["novel/none"] == "n1_05/wo_srp"
+    assert evaluated["novel/none"] == "novel/none"
+    assert {k for k, v in trained.items() if k == v} == {
+        "n1_05/wo_srp", "n1_05/w_srp", "n1_05/upper", "n1_10/wo_srp", "n1_10/w_srp",
+        "mixture/p_33", "mixture/p_80", "novel/srp"}
+    assert [a.key for a in d.headline()] == ["n1_05/wo_srp", "n1_05/w_srp"]
+    # Only the collection the distinct arms need: 15 full-stage (upper at 5), 20 SRP (N1 = 10).
+    assert d.data_needed() == ({"yellow_can": 15, "grey_puck": 15},
+                               {"yellow_can": 20, "grey_puck": 20, "red_cylinder": 10})
+
+
 @pytest.mark.parametrize(("kwargs", "match"), [
     ({"tasks": ()}, "at least one task"),
     ({"tasks": ("a", "a")}, "tasks repeat"),
@@ -63,6 +87,7 @@ def test_the_novel_target_has_srp_data_only_and_is_evaluated_alone():
     ({"mixture_total": 3, "mixture_p": (0.0, 0.1)}, "too small to tell"),
     ({"mixture_total": 10, "mixture_p": (0.5,)}, "two or more values"),
     ({"novel": "grey_puck"}, "must not be a task"),
+    ({"upper_n1": (10,)}, r"upper_n1 \[10\] are not sweep points \[5\]"),
 ])
 def test_bad_designs_are_refused_naming_the_problem(kwargs, match):
     args = {"tasks": TASKS, "n1_sweep": (5,), **kwargs}
