@@ -97,4 +97,9 @@ def run(args: argparse.Namespace) -> int:
                     f"{t['incomplete']} incomplete{restarts}, {t['wall_s']} s "
                     f"-> {args.out / 'summary.json'}")
     ok = all(v == "CLEAN" for v in t["worker_exits"].values())
+    if ok and t["episodes"] < t["requested"]:
+        print(f"craft collect: error: the scene budget ran out: {t['episodes']} of "
+              f"{t['requested']} episodes, {t['discarded']} scenes discarded (reasons in "
+              f"{args.out / 'summary.json'}); rerun with --resume to try further scenes",
+              file=sys.stderr, flush=True)
     return 0 if ok and t["episodes"] >= t["requested"] else 1
