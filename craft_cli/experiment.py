@@ -68,6 +68,7 @@ class ExperimentConfig:
     train_steps: int = 6000  # state policy: optimiser steps, the same for every arm
     srp_tail_min: int = 0  # state policy: StepConfig.srp_tail_min, the same for every arm
     shift_m: float = 0.12  # state policy: StateTrainConfig.shift_m (0: no translation aug.)
+    yaw_deg: float = 0.0  # state policy: StateTrainConfig.yaw_deg (rotation about the target)
     # State policy: episodes held out for a validation loss. 0 by default: the checkpoint is
     # the final step's, so validation decides nothing, and holding out would take different
     # full-stage demonstrations from different arms (a fifth of a task's PIP data at N1 = 5).
@@ -104,6 +105,8 @@ class ExperimentConfig:
             raise ConfigError(f"srp_tail_min must be >= 0, got {self.srp_tail_min}")
         if self.shift_m < 0:
             raise ConfigError(f"shift_m must be >= 0, got {self.shift_m}")
+        if not 0.0 <= self.yaw_deg <= 180.0:
+            raise ConfigError(f"yaw_deg must be in [0, 180], got {self.yaw_deg}")
         if not self.train_seeds or len(set(self.train_seeds)) != len(self.train_seeds):
             raise ConfigError(f"train_seeds must be distinct, got {list(self.train_seeds)}")
         if self.policy not in ("state", "vision"):
@@ -234,6 +237,7 @@ def run_experiment(config: ExperimentConfig, out: Path,
                     train_state(mix_dir, run_dir,
                                 StateTrainConfig(steps=config.train_steps, seed=seed,
                                                  shift_m=config.shift_m,
+                                                 yaw_deg=config.yaw_deg,
                                                  val_fraction=config.val_fraction),
                                 StepConfig(srp_tail_min=config.srp_tail_min),
                                 resume=run_dir.exists(), progress=lambda line: _log(echo, line),

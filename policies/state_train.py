@@ -15,8 +15,12 @@ corrected by the same offset, so the policy learns to return to the demonstrated
 of only following it. (2) Translation: before the grasp, reaching the target depends on where
 the target is relative to the hand, not on where both are on the table; a random horizontal
 shift of hand and target together (labels are relative, so they stay) makes a few dozen
-demonstrations cover the table. Label steps after the gripper closes (the way to the box does
-depend on the workspace) are masked in shifted samples.
+demonstrations cover the table. (3) Rotation about the target: the same samples may also be
+turned about the vertical axis through the target (hand position, hand orientation and the
+relative labels together, uniform within yaw_deg), so that the few hand yaws and approach sides
+of the demonstrations do not become the only ones the policy can finish a grasp from; valid for
+the symmetric objects of the study, as the state holds no object yaw. Label steps after the
+gripper closes (the way to the box does depend on the workspace) are masked in moved samples.
 """
 
 from __future__ import annotations
@@ -66,6 +70,7 @@ class StateTrainConfig:
     pos_noise_m: float = 0.01
     shift_m: float = 0.12  # horizontal translation augmentation before the grasp (uniform)
     shift_fraction: float = 0.75  # of pre-grasp samples shifted
+    yaw_deg: float = 0.0  # rotation about the target of the shifted samples (uniform +-)
     word_dropout: float = 0.5  # instruction words dropped per sample: no template as a key
     checkpoint_every: int = 1000
     seed: int = 0
@@ -83,6 +88,8 @@ class StateTrainConfig:
                                   "word_dropout in [0, 1)")
         if not 0 <= self.val_fraction < 0.5:
             raise StateTrainError(f"val_fraction must be in [0, 0.5), got {self.val_fraction}")
+        if not 0 <= self.yaw_deg <= 180:
+            raise StateTrainError(f"yaw_deg must be in [0, 180], got {self.yaw_deg}")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -156,22 +163,43 @@ def _perturb(obs: torch.Tensor, actions: torch.Tensor, sigma: float,
     return obs, actions
 
 
-def _translate(obs: torch.Tensor, actions: torch.Tensor, mask: torch.Tensor,
-               pregrasp: torch.Tensor, cfg: StateTrainConfig,
-               g: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
-    """Shift hand and target together before the grasp (see the module docstring)."""
+def _rotate_z(v: torch.Tensor, c: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+    """(n, ..., 3) vectors turned about z by the angles with cosines c and sines s, (n,)."""
+    shape = (len(v),) + (1,) * (v.dim() - 2)
+    c, s = c.view(shape), s.view(shape)
+    x, y = v[..., 0], v[..., 1]
+    return torch.stack([c * x - s * y, s * x + c * y, v[..., 2]], dim=-1)
+
+
+def _relocate(obs: torch.Tensor, actions: torch.Tensor, mask: torch.Tensor,
+              pregrasp: torch.Tensor, cfg: StateTrainConfig,
+              g: torch.Generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Move hand and target together before the grasp: turned about the target, then shifted
+    (see the module docstring). Returns observations, labels and the label mask."""
     if cfg.shift_m <= 0 or cfg.shift_fraction <= 0:
-        return obs, mask
+        return obs, actions, mask
     n = len(obs)
     pick = pregrasp & (torch.rand(n, generator=g) < cfg.shift_fraction)
     delta = (torch.rand((n, 2), generator=g) * 2 - 1) * cfg.shift_m * pick[:, None]
     obs = obs.clone()
+    if cfg.yaw_deg > 0:
+        theta = (torch.rand(n, generator=g) * 2 - 1) * math.radians(cfg.yaw_deg) * pick
+        c, s = torch.cos(theta), torch.sin(theta)
+        target = obs[:, 10:13]
+        obs[:, 0:3] = target + _rotate_z(obs[:, 0:3] - target, c, s)
+        obs[:, 3:6] = _rotate_z(obs[:, 3:6], c, s)  # the TCP's x and y axes
+        obs[:, 6:9] = _rotate_z(obs[:, 6:9], c, s)
+        obs[:, 13:16] = _rotate_z(obs[:, 13:16], c, s)  # target minus TCP
+        actions = actions.clone()
+        # World-frame displacements and rotation vectors (R_fut R_now^T) both turn with Rz.
+        actions[..., 0:3] = _rotate_z(actions[..., 0:3], c, s)
+        actions[..., 3:6] = _rotate_z(actions[..., 3:6], c, s)
     obs[:, 0:2] += delta
     obs[:, 10:12] += delta
     # After the close, the chunk heads for the box, which did not move: drop those labels.
     closed = torch.cumsum((actions[..., 6] < 0.5).int(), dim=1) > 0
     lifted = torch.cumsum(closed.int(), dim=1) > 3  # keep the close and the start of the lift
-    return obs, mask & ~(pick[:, None] & lifted)
+    return obs, actions, mask & ~(pick[:, None] & lifted)
 
 
 def _save(path: Path, payload: dict[str, Any]) -> None:
@@ -260,7 +288,7 @@ def train_state(mix_dir: Path, out_dir: Path, cfg: StateTrainConfig,
                                               .generate_state(1)[0]))
         idx = torch.multinomial(data.p, cfg.batch_size, replacement=True, generator=g)
         obs, acts = _perturb(data.obs[idx], data.actions[idx], cfg.pos_noise_m, g)
-        obs, mask = _translate(obs, acts, data.mask[idx], data.pregrasp[idx], cfg, g)
+        obs, acts, mask = _relocate(obs, acts, data.mask[idx], data.pregrasp[idx], cfg, g)
         for group in opt.param_groups:
             group["lr"] = learning_rate(step, cfg)
         tokens = data.tokens[idx]

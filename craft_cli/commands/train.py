@@ -37,6 +37,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--shift-m", type=float, default=0.12, metavar="M",
                    help="state policy: pre-grasp translation augmentation, hand and target "
                         "shifted together by up to M metres (default 0.12; 0 turns it off)")
+    p.add_argument("--yaw-deg", type=float, default=0.0, metavar="D",
+                   help="state policy: the shifted samples also turned about the target by up "
+                        "to D degrees (0..180; default 0, off)")
+    p.add_argument("--val-fraction", type=float, default=0.1, metavar="F",
+                   help="state policy: episodes held out for the validation loss (default 0.1)")
     p.set_defaults(func=run)
 
 
@@ -75,7 +80,8 @@ def run_state(args: argparse.Namespace) -> int:
 
     cfg = StateTrainConfig(steps=args.steps, seed=args.seed or 0,
                            batch_size=args.batch_size or 256, lr=args.lr or 1e-3,
-                           shift_m=args.shift_m)
+                           shift_m=args.shift_m, yaw_deg=args.yaw_deg,
+                           val_fraction=args.val_fraction)
     result = train_state(args.mix, args.out, cfg, StepConfig(srp_tail_min=args.srp_tail_min),
                          resume=args.resume,
                          progress=lambda line: print(line, file=sys.stderr, flush=True))
