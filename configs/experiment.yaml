@@ -1,7 +1,7 @@
 # The shipped SRP study (issue 11), sized for one to two hours on 2 cores:
-# - N1 sweep at 2, 5 and 10 full-stage episodes per task: w/o SRP, w/ SRP (+ N2 = 2 N1
-#   SRP-only, p_srp = 0.67, PIP repeated floor(N2/N1) = 2 times); the upper bound (3 N1
-#   full-stage) at 2 and 5;
+# - N1 sweep at 2 and 5 full-stage episodes per task (the limited-PIP regime; at 5 the w/o
+#   SRP policy already places 63 of 100): w/o SRP, w/ SRP (+ N2 = 2 N1 SRP-only, p_srp = 0.67,
+#   PIP repeated floor(N2/N1) = 2 times) and the upper bound (3 N1 full-stage);
 # - the mixture curve at N1 + N2 = 15 per task, p_srp 0 .. 0.8, with SR = k ln(1 - p) + b
 #   fitted (p_srp = 0 is the N1 = 5 upper bound's run, 0.67 the N1 = 5 w/ SRP run);
 # - a novel target (red_cylinder) with 10 SRP-only episodes, trained beside the three tasks
@@ -15,9 +15,8 @@
 # meet the evaluation's).
 name: srp_study
 tasks: [yellow_can, green_cylinder, grey_puck]
-n1: [2, 5, 10]
+n1: [2, 5]
 arms: [wo_srp, w_srp, upper]
-upper_n1: [2, 5]
 srp_ratio: 2
 upper_ratio: 3
 mixture_total: 15
