@@ -68,7 +68,7 @@ class ExperimentConfig:
     train_steps: int = 6000  # state policy: optimiser steps, the same for every arm
     srp_tail_min: int = 0  # state policy: StepConfig.srp_tail_min, the same for every arm
     shift_m: float = 0.12  # state policy: StateTrainConfig.shift_m (0: no translation aug.)
-    yaw_deg: float = 0.0  # state policy: StateTrainConfig.yaw_deg (rotation about the target)
+    yaw_deg: float = 180.0  # state policy: StateTrainConfig.yaw_deg (rotation about the target)
     # State policy: episodes held out for a validation loss. 0 by default: the checkpoint is
     # the final step's, so validation decides nothing, and holding out would take different
     # full-stage demonstrations from different arms (a fifth of a task's PIP data at N1 = 5).

@@ -70,7 +70,7 @@ class StateTrainConfig:
     pos_noise_m: float = 0.01
     shift_m: float = 0.12  # horizontal translation augmentation before the grasp (uniform)
     shift_fraction: float = 0.75  # of pre-grasp samples shifted
-    yaw_deg: float = 0.0  # rotation about the target of the shifted samples (uniform +-)
+    yaw_deg: float = 180.0  # rotation about the target of the shifted samples (uniform +-)
     word_dropout: float = 0.5  # instruction words dropped per sample: no template as a key
     checkpoint_every: int = 1000
     seed: int = 0
