@@ -69,8 +69,8 @@ class StateTrainConfig:
     weight_decay: float = 1e-4
     pos_noise_m: float = 0.01
     shift_m: float = 0.12  # horizontal translation augmentation before the grasp (uniform)
-    shift_fraction: float = 0.75  # of pre-grasp samples shifted
-    yaw_deg: float = 180.0  # rotation about the target of the shifted samples (uniform +-)
+    shift_fraction: float = 0.75  # of pre-grasp samples shifted and/or turned
+    yaw_deg: float = 180.0  # rotation about the target of those samples (uniform +-)
     word_dropout: float = 0.5  # instruction words dropped per sample: no template as a key
     checkpoint_every: int = 1000
     seed: int = 0
@@ -176,7 +176,7 @@ def _relocate(obs: torch.Tensor, actions: torch.Tensor, mask: torch.Tensor,
               g: torch.Generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Move hand and target together before the grasp: turned about the target, then shifted
     (see the module docstring). Returns observations, labels and the label mask."""
-    if cfg.shift_m <= 0 or cfg.shift_fraction <= 0:
+    if (cfg.shift_m <= 0 and cfg.yaw_deg <= 0) or cfg.shift_fraction <= 0:
         return obs, actions, mask
     n = len(obs)
     pick = pregrasp & (torch.rand(n, generator=g) < cfg.shift_fraction)

@@ -38,8 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="state policy: pre-grasp translation augmentation, hand and target "
                         "shifted together by up to M metres (default 0.12; 0 turns it off)")
     p.add_argument("--yaw-deg", type=float, default=180.0, metavar="D",
-                   help="state policy: the shifted samples also turned about the target by up "
-                        "to D degrees (0..180; default 180; 0 turns it off)")
+                   help="state policy: pre-grasp rotation augmentation, hand and target turned "
+                        "together about the target by up to D degrees (0..180; default 180; "
+                        "0 turns it off)")
     p.add_argument("--val-fraction", type=float, default=0.1, metavar="F",
                    help="state policy: episodes held out for the validation loss (default 0.1)")
     p.set_defaults(func=run)

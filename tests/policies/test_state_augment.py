@@ -40,11 +40,12 @@ def _future(obs: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return pos, rots
 
 
-@pytest.mark.parametrize("yaw_deg", [0.0, 180.0])
-def test_a_moved_sample_is_the_original_motion_turned_about_the_target_and_shifted(yaw_deg):
+@pytest.mark.parametrize(("shift_m", "yaw_deg"), [(0.1, 0.0), (0.1, 180.0), (0.0, 180.0)])
+def test_a_moved_sample_is_the_original_motion_turned_about_the_target_and_shifted(
+        shift_m, yaw_deg):
     rng = np.random.default_rng(0)
     pos, quat, obs, actions, mask = _episode(rng, close_at=100)
-    cfg = StateTrainConfig(shift_m=0.1, shift_fraction=1.0, yaw_deg=yaw_deg)
+    cfg = StateTrainConfig(shift_m=shift_m, shift_fraction=1.0, yaw_deg=yaw_deg)
     g = torch.Generator().manual_seed(1)
     o, a, m = (t.numpy().astype(np.float64) for t in _relocate(
         torch.from_numpy(obs), torch.from_numpy(actions), torch.from_numpy(mask),
@@ -55,7 +56,7 @@ def test_a_moved_sample_is_the_original_motion_turned_about_the_target_and_shift
     for i in range(len(obs)):
         delta = o[i, 10:13] - target
         assert delta[2] == pytest.approx(0.0)
-        assert np.abs(delta[:2]).max() <= 0.1 + 1e-6
+        assert np.abs(delta[:2]).max() <= shift_m + 1e-6
         np.testing.assert_allclose(o[i, 10:13] - o[i, 0:3], o[i, 13:16], atol=1e-5)
         rel, rel_new = obs[i, 13:16], o[i, 13:16]
         theta = math.atan2(rel_new[1], rel_new[0]) - math.atan2(rel[1], rel[0])
