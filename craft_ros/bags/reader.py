@@ -23,6 +23,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.rosbag2 import ReaderError
 
+from craft_ros.bags.continuity import Hole, find_holes
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import CUSTOM_DATA_KEY, read_sidecar
 from craft_ros.episode import (
@@ -271,7 +272,8 @@ def verify_bag(bag: Path, required: tuple[str, ...] = REQUIRED_TOPICS) -> Verify
         problems.append(str(e).split(": ", 1)[-1])
         problems += [f"{m.name}: {readable_extent(m).describe()}" for m in mcap_files(bag)]
         return VerifyReport(bag, tuple(problems))
-    problems += _check_messages(bag)
+    found, stamps = _check_messages(bag)
+    problems += found
     counts = {t.name: t.count for t in info.topics}
     missing = [t for t in required if counts.get(t, 0) == 0]
     if missing:
@@ -285,11 +287,26 @@ def verify_bag(bag: Path, required: tuple[str, ...] = REQUIRED_TOPICS) -> Verify
             problems.append("sidecar and metadata.yaml summaries differ")
         if summary.status is not BagStatus.DISCARDED and summary.kind is not EpisodeKind.EVAL:
             problems += _check_stages(summary)
+    start = summary.start_ns if summary is not None else None
+    problems += [h.describe(start or info.start_ns) for h in stream_holes(stamps, start)]
     return VerifyReport(bag, tuple(problems), info)
 
 
-def _check_messages(bag: Path) -> list[str]:
+def stream_holes(stamps: dict[str, list[int]], start_ns: int | None = None) -> list[Hole]:
+    """Holes of every periodic stamped topic of a bag (rate grid from the bag itself), the
+    gap from the episode's start (when known) to each topic's first message included. The
+    end is not checked: messages stamped just before END may still be on their way when a
+    recorder closes the bag."""
+    out: list[Hole] = []
+    for topic in sorted(stamps):
+        out += find_holes(topic, stamps[topic], start_ns=start_ns)
+    return out
+
+
+def _check_messages(bag: Path) -> tuple[list[str], dict[str, list[int]]]:
+    """Problems with time order, and the header stamps of each stamped topic."""
     problems: list[str] = []
+    stamps: dict[str, list[int]] = defaultdict(list)
     last_log: dict[str, int] = {}
     last_stamp: dict[str, int] = {}
     bad_log: dict[str, int] = defaultdict(int)
@@ -305,13 +322,14 @@ def _check_messages(bag: Path) -> list[str]:
                     if s < last_stamp.get(conn.topic, -1):
                         bad_stamp[conn.topic] += 1
                     last_stamp[conn.topic] = s
+                    stamps[conn.topic].append(s)
     except (AnyReaderError, ReaderError, OSError, KeyError, ValueError, struct.error) as e:
         problems.append(f"not readable to the end: {str(e).strip() or type(e).__name__}")
     for topic, n in sorted(bad_log.items()):
         problems.append(f"{topic}: {n} log timestamps go backwards")
     for topic, n in sorted(bad_stamp.items()):
         problems.append(f"{topic}: {n} header stamps go backwards")
-    return problems
+    return problems, stamps
 
 
 def _check_stages(summary: EpisodeSummary) -> list[str]:

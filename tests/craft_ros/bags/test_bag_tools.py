@@ -6,6 +6,7 @@ import json
 import shutil
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -13,7 +14,10 @@ import pytest
 
 from craft_ros.bags.contact_sheet import contact_sheet
 from craft_ros.bags.errors import BagError
-from craft_ros.bags.reader import bag_info, verify_bag
+from craft_ros.bags.layout import read_sidecar
+from craft_ros.bags.reader import bag_info, cdr_stamp_ns, iter_raw, verify_bag
+from craft_ros.bags.writer import EpisodeBagWriter
+from craft_ros.episode import BagStatus
 from craft_ros.types import EpisodeKind, Stage
 from msgs_py import contract as c
 
@@ -127,3 +131,39 @@ def test_contact_sheet_marks_stages(recorded_bag, tmp_path):
     assert image.shape[1] == 6 * (160 + 4)
     with pytest.raises(BagError, match="refusing to overwrite"):
         contact_sheet(recorded_bag, out)
+
+
+def rewrite_without(src: Path, dst: Path, topic: str, from_s: float, to_s: float) -> int:
+    """A copy of a real bag, closed as complete, without `topic`'s messages stamped in
+    [from_s, to_s) after the episode began; how many were cut."""
+    summary = read_sidecar(src)
+    topics = [(t.name, t.type, c.TOPICS_BY_NAME[t.name].qos) for t in bag_info(src).topics]
+    writer = EpisodeBagWriter(dst, replace(summary, status=BagStatus.RECORDING), topics)
+    a, b = summary.start_ns + int(from_s * 1e9), summary.start_ns + int(to_s * 1e9)
+    cut = 0
+    for m in iter_raw(src):
+        if m.topic == topic and a <= cdr_stamp_ns(m.data) < b:
+            cut += 1
+            continue
+        writer.write(m.topic, m.log_ns, m.data)
+    writer.close(summary)
+    return cut
+
+
+def test_verify_fails_a_bag_with_a_hole_naming_topic_and_span(recorded_bag, tmp_path):
+    bag = tmp_path / "holed"
+    cut = rewrite_without(recorded_bag, bag, c.JOINT_STATES.name, 0.3, 0.6)
+    assert cut == pytest.approx(36, abs=1)  # 0.3 s at 120 Hz
+    report = verify_bag(bag)
+    (problem,) = report.problems
+    assert problem.startswith("/joint_states: hole of 30")
+    assert " ms from 0.29" in problem
+    assert f"({cut} messages missing at 120 Hz)" in problem
+    result = craft("bag", "verify", str(bag))
+    assert result.returncode == 1
+    assert result.stdout.startswith(f"FAIL {bag}: /joint_states: hole of ")
+    # One camera frame less is no hole; the untouched original still verifies.
+    assert verify_bag(recorded_bag).ok
+    one = tmp_path / "one_frame"
+    assert rewrite_without(recorded_bag, one, c.color_topic("table"), 0.5, 0.51) == 1
+    assert verify_bag(one).ok, verify_bag(one).problems
