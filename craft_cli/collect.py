@@ -29,11 +29,12 @@ from craft_ros.errors import ConfigError, CraftError
 from craft_ros.grasp_cache import CacheStatus, GraspCache
 from craft_ros.grasp_planning import Approach, GraspSelection
 from craft_ros.grasps import AnnotationParams
+from craft_ros.skips import SKIPPED_DIR, read_skipped, skip_totals
 from craft_ros.types import EpisodeKind, Split
 from launch_py.description import LaunchDescription
 from launch_py.graphs import collect_full_graph, collect_srp_graph
 from launch_py.launcher import ExitReason, Launcher
-from nodes.common import EXIT_FATAL
+from nodes.common import EXIT_FATAL, EXIT_STALLED, stalled_node
 
 if TYPE_CHECKING:
     from craft_cli.ray_cluster import RayTarget
@@ -102,7 +103,7 @@ def worker_graph(config: CollectConfig, w: int, episodes: int, bags: BagState,
         "approach": config.approach.value, "grasp_selection": config.grasps.value,
         "grasp_cache": str(config.grasp_cache.resolve()),
         "done_seeds": sorted(bags.done_seeds), "taken_ids": sorted(bags.taken),
-        "seed_queue": queue,
+        "seed_queue": queue, "skip_dir": str((config.out / SKIPPED_DIR).resolve()),
     }
     make = collect_full_graph if config.mode is EpisodeKind.FULL else collect_srp_graph
     desc = make(str(config.out.resolve()), **task)
@@ -125,10 +126,12 @@ class BagState:
     taken: frozenset[str]
 
 
-def scan_bags(config: CollectConfig, sole_writer: bool = True) -> BagState:
+def scan_bags(config: CollectConfig, sole_writer: bool = True,
+              reason: str = "recorder died while writing") -> BagState:
     """The complete episodes of this collection (its split and kind) and all names in use.
 
-    Bags whose writer died are marked INCOMPLETE on the way: never deleted, never counted.
+    Bags whose writer died are marked INCOMPLETE (with reason) on the way: never deleted,
+    never counted.
     sole_writer: the caller holds the collection's lock and no writer of another host is left
     running (false inside a Ray worker: other nodes may be writing).
     """
@@ -136,7 +139,7 @@ def scan_bags(config: CollectConfig, sole_writer: bool = True) -> BagState:
     done: set[int] = set()
     for bag in list_bags(out):
         with contextlib.suppress(OSError):  # a full disk: left RECORDING, still not done
-            mark_interrupted(bag, "recorder died while writing", sole_writer)
+            mark_interrupted(bag, reason, sole_writer)
         try:
             s = read_sidecar(bag)
         except BagError:
@@ -314,9 +317,9 @@ class Collection:
         """How messages name worker w."""
         return f"worker {w}"
 
-    def scan(self) -> BagState:
-        """What the output directory holds now."""
-        return scan_bags(self.config)
+    def scan(self, reason: str = "recorder died while writing") -> BagState:
+        """What the output directory holds now (bags left recording marked with reason)."""
+        return scan_bags(self.config, reason=reason)
 
     def on_exit(self, w: int, launcher: Launcher, reason: ExitReason) -> Launcher | None:
         failure = launcher.failure
@@ -324,21 +327,25 @@ class Collection:
             return None
         if failure.code == EXIT_FATAL:
             raise CollectError(failure.last_line.removeprefix("error: "))
-        bags = self.scan()
+        # A node the sim held for and that stopped answering is restarted like a dead one.
+        stalled = stalled_node(failure.last_line) if failure.code == EXIT_STALLED else None
+        node = stalled or failure.node
+        what = f"stalled ({failure.last_line.split('(', 1)[-1].split(')')[0]})" if stalled \
+            else f"died (exit {failure.code})"
+        bags = self.scan(f"graph restarted: node {node} {what}")
         done = self.recorded_by(w, bags)
         if done > self._done_before[w]:
             self._in_a_row[w], self._done_before[w] = 0, done
         self._in_a_row[w] += 1
-        self.restarts.append(Restart(w, failure.node, failure.code, failure.last_line))
+        self.restarts.append(Restart(w, node, failure.code, failure.last_line))
         if self._in_a_row[w] > self.max_restarts:
             last = f": {failure.last_line}" if failure.last_line else ""
-            raise CollectError(f"node {failure.node} of {self.worker_name(w)} died "
+            raise CollectError(f"node {node} of {self.worker_name(w)} {what.split(' (')[0]} "
                                f"{self._in_a_row[w]} time(s) in a row without a finished "
                                f"episode (last exit {failure.code}{last})")
         if done >= self.targets[w]:
             return None
-        say(sys.stderr, f"\nnode {failure.node} of {self.worker_name(w)} died "
-                        f"(exit {failure.code}); its "
+        say(sys.stderr, f"\nnode {node} of {self.worker_name(w)} {what}; its "
                         f"episode is kept as incomplete, restarting the graph "
                         f"({self._in_a_row[w]}/{self.max_restarts})")
         return self.launcher(w, bags).start()
@@ -363,6 +370,8 @@ def summarize(out: Path, config: CollectConfig, wall_s: float,
                         if k in s.info}})
     done = [r for r in rows if r["status"] == BagStatus.COMPLETE.value]
     scores = [r["score"] for r in done if r["score"] is not None]
+    skipped = skip_totals([s for s in read_skipped(out / SKIPPED_DIR) if s.kind is config.mode],
+                          {r["seed"] for r in done if r["split"] == config.split.value})
     restarts = restarts or []
     totals = {
         "requested": config.episodes,
@@ -379,13 +388,15 @@ def summarize(out: Path, config: CollectConfig, wall_s: float,
         "restarts": len(restarts),
         "restarted_nodes": dict(Counter(r.node for r in restarts)),
         "stopped": stopped,
+        "skipped_scenes": skipped["scenes"],
+        "skip_causes": skipped["by_cause"],
     }
     args = {"mode": config.mode.value, "episodes": config.episodes, "seed": config.seed,
             "split": config.split.value, "objects": list(config.objects),
             "workers": config.workers, "approach": config.approach.value,
             "grasps": config.grasps.value}
     return {"arguments": args, "totals": totals, "episodes": rows,
-            "restarts": [asdict(r) for r in restarts]}
+            "restarts": [asdict(r) for r in restarts], "skipped": skipped}
 
 
 @contextlib.contextmanager

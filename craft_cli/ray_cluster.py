@@ -328,8 +328,8 @@ class WorkerRestarts(Collection):
     def recorded_by(self, w: int, bags: BagState) -> int:
         return self.worker.completed
 
-    def scan(self) -> BagState:
-        return scan_bags(self.config, sole_writer=False)  # other nodes are writing
+    def scan(self, reason: str = "recorder died while writing") -> BagState:
+        return scan_bags(self.config, sole_writer=False, reason=reason)  # others are writing
 
     def launcher(self, w: int, bags: BagState) -> Launcher:
         return self.worker.new_launcher()

@@ -60,6 +60,15 @@ def write_json_atomic(path: Path | str, payload: Any) -> Path:
     return write_text_atomic(path, dump_json(payload))
 
 
+def append_line(path: Path | str, line: str) -> None:
+    """Append one line durably (fsync): a JSON-lines log whose lines survive a crash; a
+    reader skips a torn last line."""
+    with open(path, "a") as f:
+        f.write(line + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+
+
 def stale_temporaries(directory: Path | str) -> Iterator[Path]:
     """Temporaries left in `directory` by interrupted atomic writes (not recursive)."""
     d = Path(directory)

@@ -214,6 +214,7 @@ class RecorderStatus(Message):
     reason: str = ""
     messages: int = 0
     stage: Stage = Stage.IDLE  # the last stage transition the recorder has taken
+    holes: int = 0  # data missing in the bag just closed: it is kept as incomplete
 
 
 def segments_from_transitions(transitions: list[tuple[int, Stage]], start_ns: int,

@@ -30,7 +30,12 @@ FloatArray = NDArray[np.float64]
 
 
 class GraspPlanningError(CraftError):
-    """No feasible grasp (every label collides or is out of reach); the message counts why."""
+    """No feasible grasp (every label collides or is out of reach); the message counts why,
+    `cause` says it in words that repeat from scene to scene (for counting)."""
+
+    def __init__(self, message: str, cause: str = "") -> None:
+        super().__init__(message)
+        self.cause = cause or message
 
 
 class Approach(StrEnum):
@@ -289,5 +294,7 @@ def plan_grasp(
             q_approach=ga.q_approach, q_standoff=tuple(float(v) for v in qs),
             width=labels[ga.label_index].width)
     tried = ", ".join(f"{k}: {v}" for k, v in counts.items() if v)
+    top = max(counts, key=lambda k: counts[k]) if any(counts.values()) else "none tried"
     raise GraspPlanningError(
-        f"no feasible grasp of {target} among {len(labels)} labels ({tried or 'none tried'})")
+        f"no feasible grasp of {target} among {len(labels)} labels ({tried or 'none tried'})",
+        cause=f"no feasible grasp of {target}, most labels {top}")

@@ -52,6 +52,7 @@ class TaskManagerConfig:
     reach_tolerance_m: float = 0.01  # SRP success: TCP within this of the sampled pose
     reach_tolerance_deg: float = 5.0
     seed_queue: bool = False  # seeds from /craft/seed_queue (a Ray worker) instead of the above
+    skip_dir: str = ""  # each scene skipped, and why, as a line in a file of this directory
 
     def __post_init__(self) -> None:
         if self.episodes < 0 or self.first_seed < 0 or self.seed_stride < 1:
@@ -194,6 +195,7 @@ class Counts:
     succeeded: int = 0
     discarded: int = 0
     no_grasp: int = 0
+    holed: int = 0  # recorded with data missing (kept as incomplete, collected again)
 
     def recorded(self, success: bool) -> None:
         """One episode recorded with an outcome."""
@@ -202,7 +204,8 @@ class Counts:
 
     def __str__(self) -> str:
         return (f"{self.episodes} episodes, {self.succeeded} succeeded, "
-                f"{self.discarded} discarded, {self.no_grasp} without a grasp")
+                f"{self.discarded} discarded, {self.no_grasp} without a grasp, "
+                f"{self.holed} with data missing")
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ from nodes.common import LoopNode, NodeTimeoutError, publisher, subscription
 
 FloatArray = NDArray[np.float64]
 LIMIT_SLACK = 0.03  # rad: measured joints this close outside the limits count as at the limit
-PROGRESS_HEARTBEAT_S = 0.5  # wall s; well inside the sim's 2 s pacer-silence limit
+PROGRESS_HEARTBEAT_S = 0.5  # wall s; well inside the sim's pacer_warn_s (2 s)
 
 
 def trajectory_msg(traj: JointTrajectory, start_ns: int) -> JointTrajectoryMsg:

@@ -139,6 +139,28 @@ class FatalNodeError(CraftError):
 EXIT_CONFIG = 2  # bad parameters: nothing ran
 EXIT_FATAL = 3  # FatalNodeError: e.g. the recorder cannot write
 EXIT_ORPHANED = 4  # the launcher died and the node did not stop on SIGINT in time
+EXIT_STALLED = 5  # StalledNodeError: another node stopped answering; restart the graph
+
+
+class StalledNodeError(CraftError):
+    """A node the graph waits for is still there but silent: treat it as dead."""
+
+
+_STALLED = "stalled: "
+
+
+def stall_message(nodes: list[str], topic: str, silent_s: float) -> str:
+    """The one line of a StalledNodeError; stalled_node() reads the node back from it."""
+    who = ",".join(nodes) or "?"
+    return (f"{_STALLED}{who} ({topic} silent for {silent_s:.1f} s while the sim held for "
+            "it); treating it as dead")
+
+
+def stalled_node(line: str) -> str | None:
+    """The node a stall_message names (the first, if several), or None."""
+    if _STALLED not in line:
+        return None
+    return line.split(_STALLED, 1)[1].split(" ", 1)[0].split(",")[0]
 
 # Set by launch_py.launcher in every node's environment: the pid of the launching process.
 PARENT_PID_ENV = "CRAFT_PARENT_PID"
@@ -182,7 +204,8 @@ def main_for(make_node: Callable[[], Node], name: str, args: list[str] | None = 
     """Standard node main: init, build, spin, shut down.
 
     Errors a user or the machine causes end in one line, never a traceback: config errors
-    exit EXIT_CONFIG, FatalNodeError EXIT_FATAL, any other CraftError 1.
+    exit EXIT_CONFIG, FatalNodeError EXIT_FATAL, StalledNodeError EXIT_STALLED, any other
+    CraftError 1.
     """
     watch_parent()
     rclpy.init(args=args)
@@ -205,6 +228,8 @@ def main_for(make_node: Callable[[], Node], name: str, args: list[str] | None = 
         pass
     except CraftError as e:
         print(f"error: {name}: {e}", file=sys.stderr, flush=True)
+        if isinstance(e, StalledNodeError):
+            return EXIT_STALLED
         return EXIT_FATAL if isinstance(e, FatalNodeError) else 1
     finally:
         # Shutting down (a recorder closing its bag) must not be cut short by another Ctrl-C;

@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from pathlib import Path
 
 import numpy as np
 
 from craft_ros.approach import ApproachError, ApproachParams, sample_approach
+from craft_ros.atomic import append_line
 from craft_ros.collision import CollisionChecker
 from craft_ros.episode import EpisodeSummary, episode_id
 from craft_ros.evaluation import ReleaseWatch, TraceRecorder, score_trial
@@ -86,7 +86,9 @@ class EvalFlow:
         score, outcome, facts = score_trial(trace.trace())
         info = {"outcome": outcome.value, **{k: round(v, 4) for k, v in facts.items()},
                 "trial_wall_s": round(wall_s, 3), "trial_sim_s": round((last - start_ns) / 1e9, 3)}
-        self.recorder.end(summary, outcome.value == "success", score, **info)
+        closed = self.recorder.end(summary, outcome.value == "success", score, **info)
+        if closed.holes:  # the bag lacks data the policy saw: the score stands, marked
+            info["bag_holes"] = closed.reason
         if cfg.results:
             row = {**summary.to_dict(), "success": outcome.value == "success", "score": score,
                    "info": {**summary.info, **info}}
@@ -118,11 +120,3 @@ class EvalFlow:
                 f"near init failed ({e}); starting from the random pose")
             return "random (near failed)"
         return "near"
-
-
-def append_line(path: Path, line: str) -> None:
-    """Append one line durably (a trial's result survives a crash of the graph)."""
-    with open(path, "a") as f:
-        f.write(line + "\n")
-        f.flush()
-        os.fsync(f.fileno())

@@ -16,6 +16,7 @@ from craft_ros.evaluation import placement_score
 from craft_ros.grasp_cache import GraspCache
 from craft_ros.grasp_planning import GraspPlan, GraspPlanningError, plan_grasp
 from craft_ros.instructions import instruction_for
+from craft_ros.skips import SkipLog, SkippedScene, cause_of
 from craft_ros.task import (
     INSTRUCTION_STREAM,
     PLAN_STREAM,
@@ -30,7 +31,7 @@ from craft_ros.task import (
     stream_rng,
     transfer_moves,
 )
-from craft_ros.types import Stage
+from craft_ros.types import EpisodeKind, Stage
 from msgs_py.contract import GRIPPER_OPEN_WIDTH
 from nodes.arm import planning_start
 from nodes.grasp_client import GraspClient
@@ -42,10 +43,12 @@ class FullFlow:
     """Full-stage episodes from ground truth (simulation only)."""
 
     def __init__(self, side: TaskSide, cfg: TaskManagerConfig, grasper: GraspClient,
-                 truth: GroundTruthScene, ids: EpisodeIds, counts: Counts) -> None:
+                 truth: GroundTruthScene, ids: EpisodeIds, counts: Counts,
+                 skips: SkipLog) -> None:
         self.node, self.arm, self.sim = side.node, side.arm, side.sim
         self.recorder, self.motion = side.recorder, side.motion
         self.cfg, self.grasper, self.truth, self.ids, self.counts = cfg, grasper, truth, ids, counts
+        self.skips = skips
         self.cache = GraspCache(cfg.grasp_cache)
 
     def run_scene(self, seed: int) -> bool:
@@ -67,6 +70,7 @@ class FullFlow:
             except GraspPlanningError as e:
                 self.counts.no_grasp += 1
                 log.warning(f"seed {seed}: {e}; scene skipped")
+                self.skips.add(SkippedScene(seed, target, EpisodeKind.FULL, e.cause, str(e)))
                 return False
             timings.planning_s += time.perf_counter() - t0
             instruction = instruction_for(target, stream_rng(seed, cfg.split,
@@ -74,13 +78,17 @@ class FullFlow:
             summary = full_summary(self.ids(seed, retry), seed, cfg.split, target, instruction,
                                    cfg.approach, cfg.grasp_selection, plan,
                                    self.ids.attempt_of(seed), retry)
-            if self.run_episode(summary, plan, timings):
+            why = self.run_episode(summary, plan, timings)
+            if not why:
                 return True
         log.warning(f"seed {seed}: gave up after {cfg.max_retries + 1} tries")
+        self.skips.add(SkippedScene(seed, target, EpisodeKind.FULL, f"every try {cause_of(why)}",
+                                    f"gave up after {cfg.max_retries + 1} tries, the last: {why}"))
         return False
 
-    def run_episode(self, summary: EpisodeSummary, plan: GraspPlan, timings: Timings) -> bool:
-        """Record one attempt; False if it was discarded (a motion failed)."""
+    def run_episode(self, summary: EpisodeSummary, plan: GraspPlan, timings: Timings) -> str:
+        """Record one attempt; "" if it was recorded, else why not ("discarded: a motion
+        failed ...", "data missing: ...")."""
         recorder, truth = self.recorder, self.truth
         recorder.begin(summary)
         t_start = time.perf_counter()
@@ -103,13 +111,17 @@ class FullFlow:
             self.counts.discarded += 1
             self.node.get_logger().warning(f"{summary.episode_id}: {e}; discarded")
             recorder.end(summary, None, None, discarded=str(e), planning_s=timings.planning_s)
-            return False
+            return f"discarded: {e}"
+        closed = recorder.end(summary, success, score, lifted_m=round(lifted, 4),
+                              **timings.info())
+        if closed.holes:
+            self.counts.holed += 1
+            return closed.reason
         self.counts.recorded(success)
-        recorder.end(summary, success, score, lifted_m=round(lifted, 4), **timings.info())
         self.node.get_logger().info(
             f"{summary.episode_id}: {plan.target} {'lifted' if success else 'not lifted'} "
             f"({lifted * 100:.1f} cm), score {score}")
-        return True
+        return ""
 
     def transfer(self, plan: GraspPlan, timings: Timings) -> float:
         """SRP again: carry the target over the box, release; the paper's score."""

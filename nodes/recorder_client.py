@@ -105,18 +105,23 @@ class RecorderClient:
         self._open = eid
 
     def end(self, summary: EpisodeSummary, success: bool | None, score: float | None,
-            **info: Any) -> None:
+            **info: Any) -> RecorderStatus:
         """Close the episode with its outcome; with record, wait until the recorder has
-        written it."""
+        written it. The recorder's status: `holes` > 0 when data went missing (the bag is
+        kept as incomplete and the scene should be collected again)."""
         eid = summary.episode_id
         self._open = ""
         self.pub_episode.publish(json_string(end_event(eid, success, score, **info)))
         if not self.record:
             self.set_stage(Stage.IDLE)
-            return
+            return RecorderStatus(RecorderState.IDLE, eid)
         self.node.spin_until(lambda: self.status.episode_id == eid
                              and self.status.state is not RecorderState.RECORDING,
                              self.timeout_s, f"the recorder to close {eid}")
+        closed = self.status
         self.set_stage(Stage.IDLE)
-        if self.status.state is RecorderState.ERROR:
-            raise RecorderError(f"recorder could not write {eid}: {self.status.reason}")
+        if closed.state is RecorderState.ERROR:
+            raise RecorderError(f"recorder could not write {eid}: {closed.reason}")
+        if closed.holes:
+            self.node.get_logger().warning(f"{eid}: {closed.reason}; collecting it again")
+        return closed

@@ -9,6 +9,11 @@ on how loaded the machine was. The latest message of each latched topic (instruc
 static camera pose) is written at the start of each bag, so every bag stands alone. The
 status confirms each stage transition (the task side waits for it while the sim holds).
 
+Each periodic sensor topic is checked for holes (craft_ros.bags.continuity): a bag whose
+stream has a gap of over 2.5 periods is closed as incomplete, naming the topic, the span and
+the count missing, never as complete, and the status tells the task side (which collects the
+scene again).
+
 The recorder publishes its progress: the stamp of the last /clock message it has recorded
 (not its own clock, which skips ahead to the newest tick). The sim node and the replay never
 run more than their lead past it (back-pressure), which with reliable, deep queues is what
@@ -24,11 +29,14 @@ from dataclasses import replace
 from functools import partial
 from typing import Any
 
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
+from craft_ros.bags.continuity import ContinuityTracker, holes_reason
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import open_out_dir
 from craft_ros.bags.reader import STAMPED_TYPES, cdr_stamp_ns
@@ -51,6 +59,8 @@ from nodes.common import main_for, publish_message, publisher, qos_profile
 from nodes.parameters import declare_config
 from nodes.recorder_config import RecorderConfig
 
+PROGRESS_HEARTBEAT_S = 0.5  # wall s; well inside the sim's pacer_warn_s (2 s)
+
 
 class RecorderNode(Node):
     """Subscribes raw to the recorded topics and writes episode bags."""
@@ -69,6 +79,9 @@ class RecorderNode(Node):
         self._status = RecorderStatus(RecorderState.IDLE)
         self._recorded_clock_ns = -1  # stamp of the last /clock message taken here
         self._last: dict[str, tuple[int, bytes]] = {}  # volatile sensor topic -> (stamp, data)
+        self.continuity = ContinuityTracker(
+            t.name for t in self.topics
+            if t.type in STAMPED_TYPES and t.qos.durability is c.Durability.VOLATILE)
         self.pub_status = publisher(self, c.RECORDER_STATUS)
         self.pub_progress = publisher(self, c.RECORDER_PROGRESS)
         for topic in self.topics:
@@ -76,6 +89,10 @@ class RecorderNode(Node):
                                      partial(self.on_message, topic), qos_profile(topic.qos),
                                      raw=True)
         self.create_timer(self.config.progress_period_s, self.publish_progress)
+        # And on the wall clock: a sim that holds for this recorder (a restarted one, say)
+        # stops sim time, and with it the timer above.
+        self.create_timer(PROGRESS_HEARTBEAT_S, self.publish_progress,
+                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.publish_status("idle")
         self.get_logger().info(
             f"recording {len(self.topics)} topics into {self.out_dir} "
@@ -104,8 +121,10 @@ class RecorderNode(Node):
             if topic.name == c.CLOCK.name:
                 self._recorded_clock_ns = now
             self._last[topic.name] = (now, data)
-            if self.writer is not None and now < self.writer.summary.start_ns:
-                return  # stamped before this episode began
+            if self.writer is not None:
+                if now < self.writer.summary.start_ns:
+                    return  # stamped before this episode began
+                self.continuity.add(topic.name, now)
         if topic.name == c.EPISODE.name:
             self.on_episode(data, now)
             return
@@ -177,12 +196,14 @@ class RecorderNode(Node):
             self.publish_status("error", episode_id=summary.episode_id, reason=str(e))
             return
         self._transitions = [(now, self._stage)]
+        self.continuity.reset()
         for name, data in self._latched.items():
             self._write(name, now, data)
         self._write(c.EPISODE.name, now, event)
         for name, (stamp, data) in self._last.items():
             if stamp == now:  # published at BEGIN but served before it
                 self._write(name, now, data)
+                self.continuity.add(name, now)
         self.publish_status("recording", episode_id=summary.episode_id, bag=str(path))
         self.get_logger().info(f"{summary.episode_id}: recording")
 
@@ -201,15 +222,23 @@ class RecorderNode(Node):
             None if score is None else float(score), segments, now, summary.status,
             **dict(body.get("info") or {}))
         discarded = bool((body.get("info") or {}).get("discarded"))
+        status = BagStatus.DISCARDED if discarded else BagStatus.COMPLETE
+        holes = self.continuity.holes(summary.start_ns)
+        reason = holes_reason(holes, summary.start_ns)
+        if holes:
+            final = final.with_outcome(final.success, final.score, final.segments,
+                                       final.end_ns, final.status, interrupted=reason,
+                                       holes=[h.to_dict() for h in holes])
+            status = BagStatus.INCOMPLETE
+            self.get_logger().error(f"{summary.episode_id}: {reason}; kept as incomplete")
         try:
-            closed = writer.close(final, self.out_dir if self.config.index else None,
-                                  BagStatus.DISCARDED if discarded else BagStatus.COMPLETE)
+            closed = writer.close(final, self.out_dir if self.config.index else None, status)
         except BagError as e:
             self.fail(str(e))
             return
         total = sum(writer.counts.values())
         self.publish_status("idle", episode_id=closed.episode_id, bag=str(writer.path),
-                            messages=total)
+                            messages=total, holes=len(holes), reason=reason)
         self.get_logger().info(f"{closed.episode_id}: closed, {total} messages, "
                                f"{writer.bytes / 1e6:.1f} MB, stages "
                                f"{'/'.join(s.stage.value for s in segments) or '-'}")

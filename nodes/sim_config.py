@@ -50,8 +50,13 @@ class SimNodeConfig:
     detector_lead_s: float = param(
         0.0, "nor ahead of a live detector (one camera period holds the sim at each table "
         "frame until it is reported); 0 = don't wait", lo=0.0)
-    recorder_timeout_s: float = param(
-        2.0, "wall seconds of pacer silence before running free", lo=0.0)
+    pacer_warn_s: float = param(
+        2.0, "wall seconds of pacer silence before a warning (and a check that it is still "
+        "there: a pacer whose topic has no publisher left is not waited for)", lo=0.0)
+    stall_timeout_s: float = param(
+        10.0, "wall seconds of pacer silence, while the sim holds for it, before the pacer is "
+        "treated as dead: the sim exits and the graph restarts (it never runs free of it)",
+        lo=0.0)
 
     def __post_init__(self) -> None:
         if self.seed < 0:
@@ -65,8 +70,8 @@ class SimNodeConfig:
                     f"{name}={getattr(self, name)} must divide physics_hz={self.physics_hz}")
         leads = (self.recorder_lead_s, self.policy_lead_s, self.motion_lead_s,
                  self.detector_lead_s)
-        if min(leads) < 0 or self.recorder_timeout_s <= 0:
-            raise ConfigError("need every *_lead_s >= 0 and recorder_timeout_s > 0")
+        if min(leads) < 0 or not 0 < self.pacer_warn_s < self.stall_timeout_s:
+            raise ConfigError("need every *_lead_s >= 0 and 0 < pacer_warn_s < stall_timeout_s")
         # Each pacer reports the stamp of the last message it saw; a lead shorter than that
         # message's period holds the sim before it publishes the next one: a deadlock.
         clock_hz = self.clock_hz or self.physics_hz

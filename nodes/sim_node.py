@@ -27,7 +27,14 @@ from craft_ros.trajectory import JointTrajectory, TrajectoryError
 from craft_ros.types import Split
 from msgs_py import contract as c
 from msgs_py import messages as m
-from nodes.common import main_for, publisher, qos_profile, subscription
+from nodes.common import (
+    StalledNodeError,
+    main_for,
+    publisher,
+    qos_profile,
+    stall_message,
+    subscription,
+)
 from nodes.parameters import declare_config
 from nodes.poses import pose_stamped
 from nodes.sim_config import Pacer, SimNodeConfig, sim_time_ns
@@ -111,17 +118,32 @@ class SimNode(Node):
         self._trajectory_start_ns = start if start > self.now_ns else self.now_ns
 
     def wait_for_pacers(self, executor: SingleThreadedExecutor) -> None:
-        """Hold physics while the next step would take it past a live pacer's lead."""
-        timeout = self.config.recorder_timeout_s
-        next_ns = sim_time_ns(self.steps + 1, self.config.physics_hz)
+        """Hold physics while the next step would take it past a live pacer's lead.
+
+        Never runs free of a pacer that is still there: one whose topic lost every
+        publisher (its node died) is let go, one silent for stall_timeout_s while the sim
+        holds for it is treated as dead (StalledNodeError: the sim exits and the graph is
+        restarted, so no bag is recorded with a gap)."""
+        cfg = self.config
+        next_ns = sim_time_ns(self.steps + 1, cfg.physics_hz)
         for pacer in self.pacers:
             since = time.monotonic()  # silence counts from here: a long pause is no silence
+            warned = False
             while pacer.behind(next_ns, self.step_ns) and self.context.ok() and not self.paused:
-                if time.monotonic() - max(pacer.wall, since) > timeout:
-                    self.get_logger().warning(
-                        f"{pacer.topic} silent for {timeout:.1f} s; running free of it")
-                    pacer.progress_ns = -1
-                    break
+                silent = time.monotonic() - max(pacer.wall, since)
+                if silent > cfg.pacer_warn_s and not warned:
+                    warned = True
+                    if self.count_publishers(pacer.topic) == 0:
+                        self.get_logger().warning(f"{pacer.topic} has no publisher left; "
+                                                  "not waiting for it")
+                        pacer.progress_ns = -1
+                        break
+                    self.get_logger().warning(f"holding for {pacer.topic}, silent for "
+                                              f"{silent:.1f} s")
+                if silent > cfg.stall_timeout_s:
+                    names = sorted({i.node_name for i in
+                                    self.get_publishers_info_by_topic(pacer.topic)})
+                    raise StalledNodeError(stall_message(names, pacer.topic, silent))
                 t0 = time.perf_counter()
                 executor.spin_once(timeout_sec=0.05)  # returns at the pacer's next message
                 self.timing["pacer_wait"] += time.perf_counter() - t0

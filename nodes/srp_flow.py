@@ -9,8 +9,10 @@ from __future__ import annotations
 import math
 import time
 
+from craft_ros.bags.continuity import DATA_MISSING
 from craft_ros.episode import EpisodeSummary
 from craft_ros.instructions import instruction_for
+from craft_ros.skips import SkipLog, SkippedScene, cause_of
 from craft_ros.task import (
     INSTRUCTION_STREAM,
     Counts,
@@ -33,17 +35,31 @@ class SrpFlow:
     """SRP-only episodes: success is reaching the sampled approach pose within tolerance."""
 
     def __init__(self, side: TaskSide, cfg: TaskManagerConfig, approaches: ApproachClient,
-                 ee: LatestPose, ids: EpisodeIds, counts: Counts) -> None:
+                 ee: LatestPose, ids: EpisodeIds, counts: Counts, skips: SkipLog) -> None:
         self.side, self.cfg = side, cfg
         self.approaches, self.ee, self.ids, self.counts = approaches, ee, ids, counts
+        self.skips = skips
 
     def run_scene(self, seed: int) -> bool:
-        """One episode; True once it is recorded."""
+        """One episode; True once it is recorded. An attempt recorded with data missing
+        (kept as incomplete) is made again, up to max_retries times."""
+        why = ""
+        for retry in range(self.cfg.max_retries + 1):
+            why, target = self.attempt(seed, retry)
+            if not why.startswith(DATA_MISSING):
+                break
+        if why:
+            self.skips.add(SkippedScene(seed, target, EpisodeKind.SRP, cause_of(why), why))
+        return not why
+
+    def attempt(self, seed: int, retry: int) -> tuple[str, str]:
+        """One try at a scene: "" if it was recorded, else why not ("data missing: ..." when
+        it should be tried again); and its target."""
         cfg, side, recorder = self.cfg, self.side, self.side.recorder
         reset = side.sim.reset(seed, cfg.split)
         settled = reset.settled_ns(cfg.settle_s)
         target = reset.target
-        summary = EpisodeSummary(self.ids(seed), EpisodeKind.SRP, seed, cfg.split, target,
+        summary = EpisodeSummary(self.ids(seed, retry), EpisodeKind.SRP, seed, cfg.split, target,
                                  instruction_for(target, stream_rng(seed, cfg.split,
                                                                     INSTRUCTION_STREAM)),
                                  info={"approach": "sampled"})
@@ -57,7 +73,7 @@ class SrpFlow:
             self.counts.discarded += 1
             recorder.end(summary, None, None, discarded=result.reason)
             side.node.get_logger().warning(f"{summary.episode_id}: {result.reason}; discarded")
-            return False
+            return result.reason or "no approach pose", target
         pose = result.pose
         try:
             for move in srp_approach_moves(cfg.approach, pose, result.q):
@@ -65,18 +81,21 @@ class SrpFlow:
         except EpisodeFailedError as e:
             self.counts.discarded += 1
             recorder.end(summary, None, None, discarded=str(e), planning_s=timings.planning_s)
-            return False
+            return f"motion failed: {e}", target
         side.arm.resume()
         side.arm.wait_sim(0.1)
         pos_err, ang_err = reach_error(pose, self.ee.pose)
         success = reached(pos_err, ang_err, cfg.reach_tolerance_m, cfg.reach_tolerance_deg)
         timings.phases["approach"] = time.perf_counter() - t0
+        closed = recorder.end(summary, success, None, reach_error_m=round(pos_err, 5),
+                              reach_error_deg=round(math.degrees(ang_err), 3),
+                              target_estimate=list(result.target),
+                              approach_distance=result.distance, **timings.info())
+        if closed.holes:
+            self.counts.holed += 1
+            return closed.reason, target
         self.counts.recorded(success)
-        recorder.end(summary, success, None, reach_error_m=round(pos_err, 5),
-                     reach_error_deg=round(math.degrees(ang_err), 3),
-                     target_estimate=list(result.target), approach_distance=result.distance,
-                     **timings.info())
         side.node.get_logger().info(
             f"{summary.episode_id}: reached the approach pose within "
             f"{pos_err * 100:.2f} cm / {math.degrees(ang_err):.2f} deg")
-        return True
+        return "", target

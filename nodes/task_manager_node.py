@@ -23,6 +23,7 @@ from __future__ import annotations
 import sys
 from typing import Any
 
+from craft_ros.skips import SkipLog
 from craft_ros.task import Counts, EpisodeIds, TaskManagerConfig, scene_seeds
 from craft_ros.types import EpisodeKind, Stage
 from msgs_py import contract as c
@@ -53,14 +54,15 @@ class TaskManagerNode(LoopNode):
         approaches = ApproachClient(self, side.ids)
         ee = LatestPose(self, c.EE_POSE)
         self.counts = Counts()
+        skips = SkipLog(cfg.skip_dir)
         self.ids = episodes = EpisodeIds(cfg.episode_prefix, cfg.split, cfg.taken_ids)
         self.flow: FullFlow | SrpFlow
         self.servers: tuple[RequestChannel[Any], ...]
         if truth is None:
-            self.flow = SrpFlow(side, cfg, approaches, ee, episodes, self.counts)
+            self.flow = SrpFlow(side, cfg, approaches, ee, episodes, self.counts, skips)
             self.servers = (side.motion.channel, approaches.channel)
         else:
-            self.flow = FullFlow(side, cfg, grasper, truth, episodes, self.counts)
+            self.flow = FullFlow(side, cfg, grasper, truth, episodes, self.counts, skips)
             self.servers = (side.motion.channel, grasper.channel)
 
     def run(self) -> None:

@@ -75,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
     """Collect; exit 0 when every worker finished, 1 otherwise."""
     from craft_cli.collect import CollectConfig, collect, say
     from craft_ros.errors import ConfigError
+    from craft_ros.skips import commonest
 
     if args.max_restarts < 0:
         raise ConfigError(f"--max-restarts must be >= 0, got {args.max_restarts}")
@@ -98,8 +99,10 @@ def run(args: argparse.Namespace) -> int:
                     f"-> {args.out / 'summary.json'}")
     ok = all(v == "CLEAN" for v in t["worker_exits"].values())
     if ok and t["episodes"] < t["requested"]:
+        common = commonest(summary["skipped"])
         print(f"craft collect: error: the scene budget ran out: {t['episodes']} of "
-              f"{t['requested']} episodes, {t['discarded']} scenes discarded (reasons in "
+              f"{t['requested']} episodes, {t['skipped_scenes']} scenes skipped"
+              f"{f', most often: {common}' if common else ''} (all reasons in "
               f"{args.out / 'summary.json'}); rerun with --resume to try further scenes",
               file=sys.stderr, flush=True)
     return 0 if ok and t["episodes"] >= t["requested"] else 1

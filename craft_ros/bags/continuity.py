@@ -18,6 +18,7 @@ HOLE_PERIODS = 2.5  # a gap longer than this many periods is a hole
 MIN_INTERVALS = 8  # fewer intervals than this say nothing about a rate
 REGULAR_SHARE = 0.75  # at least this share of intervals within JITTER of the median
 JITTER = 0.25
+DATA_MISSING = "data missing"  # how a bag's reason starts when it has a hole
 
 
 @dataclass(frozen=True)
@@ -104,11 +105,13 @@ class ContinuityTracker:
         if topic in self.topics:
             self._stamps.setdefault(topic, []).append(stamp_ns)
 
-    def holes(self, start_ns: int, end_ns: int) -> list[Hole]:
-        """Holes of every tracked topic that delivered a rate's worth in [start, end]."""
+    def holes(self, start_ns: int) -> list[Hole]:
+        """Holes of every tracked topic that delivered a rate's worth since start_ns (the
+        gap from start_ns to its first message included; see bags.reader.stream_holes for
+        why the end is not checked)."""
         out: list[Hole] = []
         for topic in sorted(self._stamps):
-            out += find_holes(topic, self._stamps[topic], start_ns=start_ns, end_ns=end_ns)
+            out += find_holes(topic, self._stamps[topic], start_ns=start_ns)
         return out
 
 
@@ -117,4 +120,4 @@ def holes_reason(holes: Sequence[Hole], origin_ns: int = 0) -> str:
     if not holes:
         return ""
     more = f" (and {len(holes) - 1} more)" if len(holes) > 1 else ""
-    return f"data missing: {holes[0].describe(origin_ns)}{more}"
+    return f"{DATA_MISSING}: {holes[0].describe(origin_ns)}{more}"

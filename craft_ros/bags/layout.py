@@ -7,7 +7,7 @@ import os
 import socket
 from pathlib import Path
 
-from craft_ros.atomic import write_json_atomic
+from craft_ros.atomic import append_line, write_json_atomic
 from craft_ros.bags.errors import BagError
 from craft_ros.episode import BagStatus, EpisodeError, EpisodeSummary
 from craft_ros.errors import ConfigError
@@ -35,12 +35,8 @@ def read_sidecar(bag: Path) -> EpisodeSummary:
 
 def append_index(out_dir: Path, bag: Path, summary: EpisodeSummary) -> None:
     """Append one finished episode to the output directory's index."""
-    line = json.dumps({"bag": bag.name, **summary.to_dict()}, sort_keys=True,
-                      separators=(",", ":"))
-    with open(out_dir / INDEX, "a") as f:
-        f.write(line + "\n")
-        f.flush()
-        os.fsync(f.fileno())
+    append_line(out_dir / INDEX, json.dumps({"bag": bag.name, **summary.to_dict()},
+                                            sort_keys=True, separators=(",", ":")))
 
 
 def list_bags(root: Path) -> list[Path]:

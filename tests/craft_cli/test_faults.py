@@ -15,6 +15,7 @@ import resource
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -36,13 +37,13 @@ class Run:
     """A `craft collect` process in its own session, its output in files."""
 
     def __init__(self, out: Path, *args: str, preexec: Callable[[], None] | None = None,
-                 logs: Path | None = None):
+                 logs: Path | None = None, mode: str = "full"):
         self.out = out
         self.log = (logs or out.parent) / f"{out.name}-{time.monotonic_ns()}"
         self.stdout, self.stderr = Path(f"{self.log}.out"), Path(f"{self.log}.err")
         with open(self.stdout, "w") as o, open(self.stderr, "w") as e:
             self.proc = subprocess.Popen(
-                [*CRAFT, "collect", "--mode", "full", "--out", str(out), *args],
+                [*CRAFT, "collect", "--mode", mode, "--out", str(out), *args],
                 stdout=o, stderr=e, stdin=subprocess.DEVNULL, start_new_session=True,
                 preexec_fn=preexec)
 
@@ -84,19 +85,21 @@ def status(bag: Path) -> BagStatus | None:
         return None
 
 
-def recording_with_data(bag: Path) -> bool:
+def recording_with_data(bag: Path, min_bytes: int = 2_000_000) -> bool:
     """The bag is being written and holds more than its opening messages."""
     mcap = bag / f"{bag.name}.mcap"
     return (status(bag) is BagStatus.RECORDING and mcap.exists()
-            and mcap.stat().st_size > 2_000_000)
+            and mcap.stat().st_size > min_bytes)
 
 
-def recording(out: Path, but: str = "") -> str:
+def recording(out: Path, but: str | tuple[str, ...] = "", min_bytes: int = 2_000_000) -> str:
     """Name of a bag being recorded (with data) in out, other than `but`; "" if none."""
     if not out.is_dir():
         return ""
+    but = (but,) if isinstance(but, str) else but
     return next((p.name for p in sorted(out.iterdir())
-                 if p.is_dir() and p.name != but and recording_with_data(p)), "")
+                 if p.is_dir() and p.name not in but and recording_with_data(p, min_bytes)),
+                "")
 
 
 def node_pids(out: Path, module: str = "") -> list[int]:
@@ -318,3 +321,68 @@ def test_full_disk_is_one_line_keeps_what_was_done_and_resume_completes(tmp_path
     complete = assert_n_complete_verified(out, n)
     assert complete[-1].startswith(f"{second or 'ep_train_000000'}.a")
     assert_no_files_half_written(out)
+
+
+FREEZE_S = 20.0  # as an operator met it: a debugger, swap, a stuck callback
+
+
+def freeze_in_turn(run: Run, modules: tuple[str, ...], min_bytes: int) -> list[str]:
+    """SIGSTOP each module's node for FREEZE_S in the middle of a different episode, then
+    SIGCONT (the graph may have killed it meanwhile); the bags each freeze hit."""
+    hit: list[str] = []
+    for module in modules:
+        wait_for(lambda m=module: bool(recording(run.out, tuple(hit), min_bytes)) and bool(
+            node_pids(run.out, m)), 3 * EPISODE_TIMEOUT, f"an episode for {module}", run)
+        hit.append(recording(run.out, tuple(hit), min_bytes))
+        pids = node_pids(run.out, module)
+        for pid in pids:
+            os.kill(pid, signal.SIGSTOP)
+        time.sleep(FREEZE_S)  # the fault itself lasts this long; nothing is awaited here
+        for pid in pids:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGCONT)
+    return hit
+
+
+@pytest.mark.timeout(2400)
+def test_a_frozen_node_never_yields_a_complete_bag_with_a_gap(tmp_path):
+    """Recorder, sim and planner frozen in an SRP-only collection, the grasp executor in a
+    full-stage one (both running at once): every complete bag is whole (verify checks each
+    periodic topic for gaps over 2.5 periods), every other bag says why, N of N complete."""
+    srp, full = tmp_path / "srp", tmp_path / "full"
+    runs = {"srp": Run(srp, "--episodes", "3", "--seed", "20", mode="srp"),
+            "full": Run(full, "--episodes", "1", "--seed", "0")}
+    plans = {"srp": (("recorder_node", "sim_node", "planner_node"), 150_000),
+             "full": (("grasp_executor_node",), 2_000_000)}
+    hits: dict[str, list[str]] = {}
+    errors: list[BaseException] = []
+
+    def freeze(name: str) -> None:
+        try:
+            hits[name] = freeze_in_turn(runs[name], *plans[name])
+        except BaseException as e:  # re-raised in the test's thread
+            errors.append(e)
+
+    threads = [threading.Thread(target=freeze, args=(n,)) for n in runs]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    if errors:
+        raise errors[0]
+    for name, n in (("srp", 3), ("full", 1)):
+        run = runs[name]
+        assert run.wait(3 * EPISODE_TIMEOUT) == 0, run.err()[-3000:]
+        assert "Traceback" not in run.err()
+        assert_n_complete_verified(run.out, n)
+        for row in summary(run.out)["episodes"]:
+            if row["status"] != "complete":  # kept, and says why
+                assert row.get("interrupted") or row.get("discarded"), row
+    # The sim held for the frozen recorder instead of running free, then restarted the graph
+    # naming it; the bag it was writing says so.
+    srp_summary = summary(srp)
+    assert srp_summary["totals"]["restarted_nodes"].get("recorder", 0) >= 1, srp_summary["totals"]
+    first = read_sidecar(srp / hits["srp"][0])
+    assert first.status is BagStatus.INCOMPLETE
+    assert "recorder stalled" in first.info["interrupted"], first.info
+    assert "node recorder of worker 0 stalled" in runs["srp"].err()

@@ -139,7 +139,8 @@ def test_counts_and_timings_report_what_the_end_event_carries() -> None:
     counts.recorded(True)
     counts.recorded(False)
     counts.discarded += 1
-    assert str(counts) == "2 episodes, 1 succeeded, 1 discarded, 0 without a grasp"
+    assert str(counts) == ("2 episodes, 1 succeeded, 1 discarded, 0 without a grasp, "
+                           "0 with data missing")
     t = Timings(planning_s=0.123456, phases={"approach": 1.23456})
     assert t.info() == {"planning_s": 0.1235, "wall_s": {"approach": 1.235}}
 

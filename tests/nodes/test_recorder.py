@@ -145,3 +145,37 @@ def test_compression_parameter_selects_the_chunk_compression(launch, probe_facto
     report = verify_bag(tmp_path / "bags" / "ep_c")
     assert report.ok, report.problems
     assert bag_info(tmp_path / "bags" / "ep_c").compression == compression
+
+
+def test_a_frozen_recorder_of_an_unpaced_sim_closes_its_bag_as_incomplete_naming_the_hole(
+        launch, probe_factory, tmp_path):
+    # Nothing holds the sim for the recorder here (as on a robot): SIGSTOP overflows its
+    # queues, and the recorder must notice what it did not receive.
+    desc = record_graph(str(tmp_path / "bags")).with_overrides("sim", recorder_lead_s=0.0)
+    graph = launch(desc)
+    task = TaskSide(probe_factory(graph.domain_id))
+    task.begin("ep_holed")
+    task.spin_sim(0.5)
+    pid = graph.processes["recorder"].popen.pid
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        task.spin_sim(3.0)  # 720 /clock and 360 /joint_states messages: over a queue's 200
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    task.spin_sim(0.5)
+    closed = task.end("ep_holed")
+    assert closed["holes"] >= 2, closed
+    assert closed["reason"].startswith("data missing: /clock: hole of "), closed
+    bag = tmp_path / "bags" / "ep_holed"
+    summary = json.loads((bag / "craft_episode.json").read_text())
+    assert summary["status"] == "incomplete"
+    holed = {h["topic"] for h in summary["info"]["holes"]}
+    assert {c.CLOCK.name, c.JOINT_STATES.name} <= holed, holed
+    assert all(h["missing"] > 100 for h in summary["info"]["holes"]
+               if h["topic"] == c.JOINT_STATES.name)
+    report = verify_bag(bag)
+    assert any(p.startswith("incomplete: data missing: /clock") for p in report.problems)
+    assert any(p.startswith("/joint_states: hole of ") for p in report.problems), report.problems
+    # The next episode, with the recorder awake, is whole again.
+    task.full_episode("ep_whole", srp=0.5, pip=0.5, after=0.5)
+    assert verify_bag(tmp_path / "bags" / "ep_whole").ok

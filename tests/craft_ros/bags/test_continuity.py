@@ -86,11 +86,11 @@ def test_tracker_collects_only_its_topics_and_forgets_on_reset():
         tracker.add("/ignored", t)
     for t in stamps:
         tracker.add("/b", t)
-    holes = tracker.holes(stamps[0], stamps[-1])
+    holes = tracker.holes(stamps[0])
     assert [h.topic for h in holes] == ["/a"]
     assert holes_reason(holes, stamps[0]).startswith("data missing: /a: hole of ")
     tracker.reset()
-    assert tracker.holes(stamps[0], stamps[-1]) == []
+    assert tracker.holes(stamps[0]) == []
 
 
 def test_reason_names_the_first_hole_and_counts_the_rest():

@@ -1,0 +1,15 @@
+"""The stall line the sim exits with, read back by the collection's supervisor."""
+
+from __future__ import annotations
+
+from nodes.common import stall_message, stalled_node
+
+
+def test_the_stalled_node_is_read_back_from_the_line_a_launcher_keeps():
+    line = "error: sim: " + stall_message(["recorder"], "/craft/recorder/progress", 10.04)
+    assert line.endswith("stalled: recorder (/craft/recorder/progress silent for 10.0 s while "
+                         "the sim held for it); treating it as dead")
+    assert stalled_node(line) == "recorder"
+    assert stalled_node(stall_message(["planner", "grasp_executor"], "/t", 1)) == "planner"
+    assert stalled_node(stall_message([], "/t", 1)) == "?"
+    assert stalled_node("error: sim: something else") is None
