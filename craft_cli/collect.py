@@ -21,7 +21,13 @@ from typing import TYPE_CHECKING, Any, Protocol, TextIO
 
 from craft_ros.atomic import stale_temporaries, write_json_atomic
 from craft_ros.bags.errors import BagError
-from craft_ros.bags.layout import INDEX, list_bags, mark_interrupted, read_sidecar
+from craft_ros.bags.layout import (
+    INDEX,
+    explain_interruption,
+    list_bags,
+    mark_interrupted,
+    read_sidecar,
+)
 from craft_ros.bags.writer import Compression
 from craft_ros.catalog import ObjectSet, objects_in, resolve_objects
 from craft_ros.episode import BagStatus
@@ -332,7 +338,13 @@ class Collection:
         node = stalled or failure.node
         what = f"stalled ({failure.last_line.split('(', 1)[-1].split(')')[0]})" if stalled \
             else f"died (exit {failure.code})"
-        bags = self.scan(f"graph restarted: node {node} {what}")
+        why = f"graph restarted: node {node} {what}"
+        recorder = launcher.processes.get("recorder")
+        if recorder is not None:
+            for bag in list_bags(self.config.out):
+                with contextlib.suppress(OSError):
+                    explain_interruption(bag, recorder.popen.pid, why)
+        bags = self.scan(why)
         done = self.recorded_by(w, bags)
         if done > self._done_before[w]:
             self._in_a_row[w], self._done_before[w] = 0, done

@@ -38,7 +38,7 @@ from std_msgs.msg import String
 
 from craft_ros.bags.continuity import ContinuityTracker, holes_reason
 from craft_ros.bags.errors import BagError
-from craft_ros.bags.layout import open_out_dir
+from craft_ros.bags.layout import SHUT_DOWN, open_out_dir
 from craft_ros.bags.reader import STAMPED_TYPES, cdr_stamp_ns
 from craft_ros.bags.writer import EpisodeBagWriter, log_time_ns
 from craft_ros.codec import CodecError
@@ -254,7 +254,7 @@ class RecorderNode(Node):
 
     def destroy_node(self) -> None:
         if self.writer is not None:
-            self.writer.abort("recorder shut down mid-episode")
+            self.writer.abort(SHUT_DOWN)
             self.writer = None
         super().destroy_node()
 

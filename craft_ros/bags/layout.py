@@ -15,6 +15,7 @@ from craft_ros.errors import ConfigError
 SIDECAR = "craft_episode.json"  # inside each bag directory: status + summary
 INDEX = "episodes.jsonl"  # in the output directory: one line per finished episode
 CUSTOM_DATA_KEY = "craft.episode"  # rosbag2 custom_data key holding the summary JSON
+SHUT_DOWN = "recorder shut down mid-episode"  # a bag's reason when its graph was stopped
 
 
 def write_sidecar(bag: Path, summary: EpisodeSummary) -> None:
@@ -80,6 +81,27 @@ def mark_interrupted(bag: Path, reason: str, sole_writer: bool = False) -> Episo
         return None
     marked = summary.with_outcome(summary.success, summary.score, summary.segments,
                                   summary.end_ns, BagStatus.INCOMPLETE, interrupted=reason)
+    write_sidecar(bag, marked)
+    return marked
+
+
+def explain_interruption(bag: Path, writer_pid: int, reason: str) -> EpisodeSummary | None:
+    """Give the reason a graph was stopped (a node that died or stalled) to the bag its
+    recorder (writer_pid, on this host, now gone) left unfinished, recording or shut down
+    mid-episode; the recorder's own words stay in brackets. None if it is no such bag."""
+    try:
+        summary = read_sidecar(bag)
+    except BagError:
+        return None
+    info = summary.info
+    if (summary.status not in (BagStatus.RECORDING, BagStatus.INCOMPLETE)
+            or info.get("recorder_pid") != writer_pid or info.get("host") != socket.gethostname()
+            or _writer_alive(summary) or info.get("interrupted", SHUT_DOWN) != SHUT_DOWN):
+        return None
+    old = info.get("interrupted")
+    marked = summary.with_outcome(summary.success, summary.score, summary.segments,
+                                  summary.end_ns, BagStatus.INCOMPLETE,
+                                  interrupted=f"{reason} ({old})" if old else reason)
     write_sidecar(bag, marked)
     return marked
 

@@ -103,3 +103,21 @@ def test_bad_arguments_are_one_line_errors(tmp_path):
 
 
 # Ctrl-C, SIGKILL, SIGHUP, dying nodes and full disks: tests/craft_cli/test_faults.py.
+
+
+def test_a_collection_that_runs_out_of_scenes_says_why_with_counts(tmp_path):
+    # No capsule label lies within 25 deg of straight down: every scene is skipped.
+    out = tmp_path / "capsule"
+    result = collect(out, "--episodes", "1", "--objects", "pink_capsule", "--grasps",
+                     "top_down", "--max-restarts", "0")
+    assert result.returncode == 1, result.stderr[-3000:]
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith("craft collect: error: the scene budget ran out: 0 of 1 episodes, "
+                           "4 scenes skipped, most often: no feasible grasp of pink_capsule, "
+                           "most labels not top-down (4 of 4 scenes)"), last
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["totals"]["skipped_scenes"] == 4
+    assert summary["totals"]["skip_causes"] == {
+        "no feasible grasp of pink_capsule, most labels not top-down": 4}
+    assert summary["skipped"]["seeds"] == [0, 1, 2, 3]
+    assert summary["skipped"]["by_target"] == {"pink_capsule": 4}

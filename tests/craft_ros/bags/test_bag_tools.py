@@ -165,5 +165,5 @@ def test_verify_fails_a_bag_with_a_hole_naming_topic_and_span(recorded_bag, tmp_
     # One camera frame less is no hole; the untouched original still verifies.
     assert verify_bag(recorded_bag).ok
     one = tmp_path / "one_frame"
-    assert rewrite_without(recorded_bag, one, c.color_topic("table"), 0.5, 0.51) == 1
+    assert rewrite_without(recorded_bag, one, c.color_topic("table"), 0.5, 0.5 + 1 / 30) == 1
     assert verify_bag(one).ok, verify_bag(one).problems
