@@ -111,8 +111,8 @@ class ExperimentConfig:
             raise ConfigError(f"train_seeds must be distinct, got {list(self.train_seeds)}")
         if self.policy not in ("state", "vision"):
             raise ConfigError(f"policy must be state or vision, got {self.policy!r}")
-        if self.grasps not in ("any", "top_down"):
-            raise ConfigError(f"grasps must be any or top_down, got {self.grasps!r}")
+        if self.grasps not in ("any", "top_down", "canonical"):
+            raise ConfigError(f"grasps must be any, top_down or canonical, got {self.grasps!r}")
         if self.eval_init not in ("random", "near"):
             raise ConfigError(f"eval_init must be random or near, got {self.eval_init!r}")
         if (self.reference_split is None) != (self.reference_trials == 0):

@@ -201,7 +201,7 @@ def sample_label_approach(
         free_checker = CollisionChecker(with_target, margin=margin)
         found = next(grasp_approaches(labels, pose, grasp_checker, free_checker, q_seed, rng,
                                       ranges or OffsetRanges(), counts=counts,
-                                      selection=selection), None)
+                                      selection=selection, target=target), None)
         tries += sum(v for k, v in counts.items() if k.startswith("no IK"))
         if found is not None:
             return ApproachPose(found.approach, found.q_approach,

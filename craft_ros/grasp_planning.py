@@ -18,6 +18,7 @@ from enum import StrEnum
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from craft_ros.canonical_grasps import canonical_grasp
 from craft_ros.catalog import get_object
 from craft_ros.collision import Box, CollisionChecker, PlanningScene, fingers_may_touch
 from craft_ros.errors import CraftError
@@ -54,6 +55,11 @@ class GraspSelection(StrEnum):
     # along the base y axis. Demonstrations of the same object then agree on the grasp, which
     # a deterministic (unimodal) policy needs; it fits objects symmetric about the vertical.
     TOP_DOWN = "top_down"
+    # The feasible label nearest the target's own canonical grasp (craft_ros.canonical_grasps):
+    # top_down's for objects symmetric about the vertical, a box closed across its narrow
+    # side as it is turned, a lying capsule from above at a tilt along its axis, and so on;
+    # every seen object has one that is feasible in most scenes.
+    CANONICAL = "canonical"
 
 
 TOP_DOWN_MAX_TILT = math.radians(25.0)
@@ -187,6 +193,7 @@ def grasp_approaches(
     max_approach_up: float = 0.2,
     counts: MutableMapping[str, int] | None = None,
     selection: GraspSelection = GraspSelection.ANY,
+    target: str | None = None,
 ) -> Iterator[GraspApproach]:
     """The paper's g_app distribution: labels projected at object_pose, in random order (from
     above first), each with IK at g (grasp_checker: the fingers may touch the target) and at
@@ -194,8 +201,11 @@ def grasp_approaches(
     `counts` receives why the others failed. The one home of g_app sampling: full-stage plans
     and SRP-only approach poses both draw from it. With selection TOP_DOWN only labels within
     TOP_DOWN_MAX_TILT of straight down are tried, nearest the canonical grasp first (dT is
-    still drawn).
+    still drawn). With selection CANONICAL only labels near the canonical grasp of `target`
+    (its catalog name, required then) are tried, nearest first.
     """
+    if selection is GraspSelection.CANONICAL and target is None:
+        raise GraspPlanningError("the canonical grasp selection needs the target's name")
     counts = counts if counts is not None else {}
     poses = world_grasps(labels, object_pose)
     upward = poses[:, 2, 2] <= max_approach_up
@@ -213,6 +223,12 @@ def grasp_approaches(
         tilted = np.arccos(np.clip(-poses[candidates, 2, 2], -1.0, 1.0)) > TOP_DOWN_MAX_TILT
         counts["not top-down"] = int(tilted.sum())
         order = candidates[~tilted][np.argsort(cost[~tilted], kind="stable")][:max_candidates]
+    elif selection is GraspSelection.CANONICAL:
+        canonical = canonical_grasp(str(target))
+        cost = canonical.cost(poses[candidates], object_pose)
+        near = canonical.usable(poses[candidates], object_pose)
+        counts["not canonical"] = int((~near).sum())
+        order = candidates[near][np.argsort(cost[near], kind="stable")][:max_candidates]
     else:
         down = poses[candidates, 2, 2] <= -0.5
         order = np.concatenate([rng.permutation(candidates[down]),
@@ -275,7 +291,7 @@ def plan_grasp(
     ik = IKOptions(n_seeds=6, max_iterations=80)
     for ga in grasp_approaches(labels, object_poses[target], grasp_checker, free_checker,
                                q_start, rng, ranges, max_candidates, max_approach_up, counts,
-                               selection):
+                               selection, target):
         stand = ga.approach * Pose((0.0, 0.0, -standoff))
         try:
             qs = solve_ik(stand, np.array(ga.q_approach), rng, ik, accept=free_checker.is_valid)

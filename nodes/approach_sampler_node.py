@@ -56,7 +56,8 @@ class SamplerConfig:
     margin: float = param(0.01, "collision margin of the approach pose (m)", lo=0.0, live=True)
     grasp_selection: GraspSelection = param(
         GraspSelection.ANY, "source labels: which labels g_app comes from, as in the full-stage "
-        "demonstrations it must match (any, or top_down: nearest the canonical grasp)",
+        "demonstrations it must match (any; top_down: nearest the top-down grasp; "
+        "canonical: nearest the target's canonical grasp)",
         live=True)
     detection_timeout_s: float = param(10.0, "wall seconds to wait for a detection", lo=0.0,
                                        live=True)

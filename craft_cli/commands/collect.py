@@ -32,8 +32,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    default=Approach.RELAXED_LINEAR.value)
     p.add_argument("--grasps", choices=[g.value for g in GraspSelection],
                    default=GraspSelection.ANY.value,
-                   help="which feasible grasp label a demo uses: any (random) or top_down "
-                        "(nearest the canonical top-down grasp: unimodal demos)")
+                   help="which feasible grasp label a demo uses: any (random), top_down "
+                        "(nearest the top-down grasp: unimodal demos of objects symmetric "
+                        "about the vertical) or canonical (nearest each object's own "
+                        "canonical grasp, craft_ros.canonical_grasps: unimodal demos of "
+                        "every seen object)")
     p.add_argument("--grasp-cache", type=Path, default=Path("bags/grasp_cache"), metavar="DIR")
     p.add_argument("--resume", action="store_true",
                    help="continue in an existing DIR until N episodes are complete")
