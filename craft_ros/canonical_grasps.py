@@ -121,7 +121,7 @@ _OBJECT_HEADING_LIMIT = math.radians(30.0)
 
 # Meshes have no shape class to reason from: their canonical grasps were chosen from their
 # labels at their settled rest poses (the body axis the top-down labels close along that is
-# feasible in most train scenes; G_REPORT.md has the measurements).
+# feasible in most train scenes; bags/results/canonical_grasps.md has the measurements).
 MESH_GRASPS: dict[str, CanonicalGrasp] = {
     "yellow_duck": CanonicalGrasp("top-down across the body, closing along the duck's body z "
                                   "(it rests with body y up)", CanonicalFrame.OBJECT, _Z,
