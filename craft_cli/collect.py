@@ -32,9 +32,8 @@ from craft_ros.bags.writer import Compression
 from craft_ros.catalog import ObjectSet, objects_in, resolve_objects
 from craft_ros.episode import BagStatus
 from craft_ros.errors import ConfigError, CraftError
-from craft_ros.grasp_cache import CacheStatus, GraspCache
+from craft_ros.grasp_cache import CacheStatus, GraspCache, annotation_params
 from craft_ros.grasp_planning import Approach, GraspSelection
-from craft_ros.grasps import AnnotationParams
 from craft_ros.skips import SKIPPED_DIR, read_skipped, skip_totals
 from craft_ros.types import EpisodeKind, Split
 from launch_py.description import LaunchDescription
@@ -89,8 +88,9 @@ def ensure_labels(config: CollectConfig, echo: TextIO) -> None:
     """Annotate every possible target once (cached); PyBullet only samples their surfaces."""
     from craft_cli.commands.annotate import annotate_object
 
-    cache, params = GraspCache(config.grasp_cache), AnnotationParams()
+    cache = GraspCache(config.grasp_cache)
     for obj in resolve_objects(config.objects) or objects_in(ObjectSet.SEEN):
+        params = annotation_params(obj)
         out = cache.get_or_annotate(obj, params, functools.partial(annotate_object, obj, params))
         if out.status is not CacheStatus.HIT:
             print(f"annotated {obj.name}: {len(out.result.grasps)} labels", file=echo)

@@ -123,7 +123,7 @@ _OBJECT_HEADING_LIMIT = math.radians(30.0)
 # labels at their settled rest poses (the body axis the top-down labels close along that is
 # feasible in most train scenes; bags/results/canonical_grasps.md has the measurements).
 MESH_GRASPS: dict[str, CanonicalGrasp] = {
-    "yellow_duck": CanonicalGrasp("top-down across the body, closing along the duck's body z "
+    "yellow_duck": CanonicalGrasp("top-down across the head, closing along the duck's body z "
                                   "(it rests with body y up)", CanonicalFrame.OBJECT, _Z,
                                   max_heading=_OBJECT_HEADING_LIMIT),
     "white_lego": CanonicalGrasp("top-down, closing across a side of the square brick (body x "

@@ -7,14 +7,15 @@ misses the cache instead of reading stale labels. Files are written atomically
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from enum import StrEnum
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -26,9 +27,27 @@ from craft_ros.grasps import AnnotationParams, AnnotationResult, Grasp, GraspErr
 
 CACHE_VERSION = 1
 
+# Per-object changes to the default AnnotationParams, by catalog name. They enter the object's
+# label key like any parameter, so only the objects named here get new labels (and cache files).
+ANNOTATION_OVERRIDES: Mapping[str, Mapping[str, Any]] = {
+    # The curved duck has force-closure contacts reachable from above only around its head
+    # (27 mm wide, TCP 32-39 mm above the table); its body is widest 12 mm above the table,
+    # where the fingertips would meet it. 128 random seeds gave 98 labels and no feasible
+    # grasp in 20 train scenes; every surface point (~1460) as a seed gives ~1270 labels,
+    # feasible in 20 of 20 (bags/results/canonical_grasps.md).
+    "yellow_duck": {"seeds": 2048},
+}
+
 
 class CorruptCacheError(GraspError):
     """A grasp cache file exists but cannot be read back."""
+
+
+def annotation_params(obj: CatalogObject | str) -> AnnotationParams:
+    """The annotation parameters of a catalog object: the defaults with its
+    ANNOTATION_OVERRIDES; ConfigError for an unknown object."""
+    obj = get_object(obj) if isinstance(obj, str) else obj
+    return dataclasses.replace(AnnotationParams(), **ANNOTATION_OVERRIDES.get(obj.name, {}))
 
 
 def label_key(obj: CatalogObject, params: AnnotationParams) -> str:
@@ -73,10 +92,11 @@ class GraspCache:
         self._labels: dict[str, tuple[Grasp, ...]] = {}
 
     def labels_of(self, target: str) -> tuple[Grasp, ...]:
-        """Default-parameter labels of a catalog object, read once; ConfigError saying how to
-        make them if there are none."""
+        """A catalog object's labels for its annotation_params, read once; ConfigError saying
+        how to make them if there are none."""
         if target not in self._labels:
-            result = self.load(get_object(target), AnnotationParams())
+            obj = get_object(target)
+            result = self.load(obj, annotation_params(obj))
             if result is None:
                 raise ConfigError(f"no grasp labels for {target} in {self.directory} "
                                   f"(run `craft annotate {target}`)")

@@ -126,7 +126,8 @@ PANDA_GRIPPER = GripperGeometry()
 
 @dataclass(frozen=True)
 class AnnotationParams:
-    """Parameters of the annotation; all of them are part of the cache key."""
+    """Parameters of the annotation; all of them are part of the cache key. The defaults
+    serve every object but those in craft_ros.grasp_cache.ANNOTATION_OVERRIDES."""
 
     approaches: int = 64  # N, Fibonacci approach vectors
     rotations: int = 6  # K, in-plane rotations over [0, pi)

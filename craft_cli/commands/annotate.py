@@ -13,7 +13,7 @@ import numpy as np
 
 from craft_ros.catalog import CATALOG, CatalogObject, get_object
 from craft_ros.errors import ConfigError
-from craft_ros.grasp_cache import CacheStatus, GraspCache, label_seed
+from craft_ros.grasp_cache import CacheStatus, GraspCache, annotation_params, label_seed
 from craft_ros.grasps import AnnotationParams, AnnotationResult, Grasp, annotate, timed_annotation
 from sim_bridge.surface import SurfaceCloud, sample_surface
 
@@ -68,10 +68,10 @@ def run(args: argparse.Namespace) -> int:
     objects = _objects(list(args.objects))
     if args.plot is not None and args.plot.suffix.lower() != ".png":
         raise ConfigError(f"--plot must name a .png file, got {str(args.plot)!r}")
-    params = AnnotationParams()
     cache = GraspCache(args.cache)
     drawn: list[tuple[CatalogObject, SurfaceCloud, AnnotationResult]] = []
     for obj in objects:
+        params = annotation_params(obj)
         clouds: list[SurfaceCloud] = []
         compute = functools.partial(annotate_object, obj, params, clouds)
         t0 = time.perf_counter()

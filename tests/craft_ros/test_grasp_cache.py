@@ -8,9 +8,16 @@ from pathlib import Path
 import pytest
 
 from craft_ros.atomic import stale_temporaries
-from craft_ros.catalog import get_object
+from craft_ros.catalog import CATALOG, get_object
 from craft_ros.errors import ConfigError, CraftError
-from craft_ros.grasp_cache import CacheStatus, CorruptCacheError, GraspCache, label_key
+from craft_ros.grasp_cache import (
+    ANNOTATION_OVERRIDES,
+    CacheStatus,
+    CorruptCacheError,
+    GraspCache,
+    annotation_params,
+    label_key,
+)
 from craft_ros.grasps import AnnotationParams, AnnotationResult, Grasp, GraspError
 from tests.craft_ros.test_grasps import top_down
 
@@ -113,3 +120,55 @@ def test_labels_of_says_how_to_make_missing_labels(tmp_path: Path) -> None:
     cache = GraspCache(tmp_path / "empty")
     with pytest.raises(ConfigError, match="run `craft annotate yellow_can`"):
         cache.labels_of("yellow_can")
+
+
+# Cache file names (key prefixes) of the default-parameter labels, as shipped collections and
+# caches hold them: a per-object override must not move any of them.
+DEFAULT_KEYS = {
+    "red_cube": "03e91f4ced4e66af1b220ae29e932d84",
+    "blue_block": "37a52102fff668ad1b2a17268906c92a",
+    "green_cylinder": "e424a0cca831577a795772aba7f1008a",
+    "yellow_can": "f64d2db86eabe9de7649c4761cc3dce7",
+    "orange_ball": "4fe5a8a1a0e0a392ed8ab6ed41848d3b",
+    "purple_bar": "f6177bbb99fe7323aed9d23ceecd5f04",
+    "pink_capsule": "9ea55e07cd0a0140e7b5defb8576abcb",
+    "brown_brick": "bd12266bbc5e1cfabfbb3393c10ec0e5",
+    "grey_puck": "d7c9fde393978e4644aaf18ecc908157",
+    "cyan_box": "02a5948895754164e2da97a3500caced",
+    "white_lego": "148da7f1396ce28e1d484ad5574a89b9",
+    "green_rock": "4dece6af1c187eb1c6fc25b27ec4b9cb",
+    "blue_gem": "1b087506c6b7ab2912f0d8b080e015ea",
+}
+
+
+def test_only_the_duck_gets_other_annotation_parameters() -> None:
+    for obj in CATALOG:
+        if obj.name != "yellow_duck":
+            assert annotation_params(obj) == PARAMS, obj.name
+    for name, key in DEFAULT_KEYS.items():
+        assert label_key(get_object(name), annotation_params(name))[:32] == key, name
+    duck = get_object("yellow_duck")
+    # Every surface point is a seed (the duck's cloud has about 1460 points).
+    assert annotation_params(duck) == dataclasses.replace(PARAMS, seeds=2048)
+    assert label_key(duck, annotation_params(duck)) != label_key(duck, PARAMS)
+
+
+def test_annotation_overrides_name_catalog_objects_and_parameters() -> None:
+    fields = {f.name for f in dataclasses.fields(AnnotationParams)}
+    for name, override in ANNOTATION_OVERRIDES.items():
+        assert get_object(name).name == name
+        assert set(override) <= fields
+    with pytest.raises(ConfigError, match="unknown object 'no_such_thing'"):
+        annotation_params("no_such_thing")
+
+
+def test_labels_of_reads_the_labels_of_the_objects_own_parameters(tmp_path: Path) -> None:
+    cache = GraspCache(tmp_path / "cache")
+    duck = get_object("yellow_duck")
+    cache.store(duck, PARAMS, _result(2))  # default-parameter duck labels are not used
+    with pytest.raises(ConfigError, match="no grasp labels for yellow_duck"):
+        cache.labels_of("yellow_duck")
+    cache.store(duck, annotation_params(duck), _result(4))
+    assert len(GraspCache(tmp_path / "cache").labels_of("yellow_duck")) == 4
+    cache.store(get_object("red_cube"), PARAMS, _result(3))
+    assert len(cache.labels_of("red_cube")) == 3
