@@ -149,11 +149,12 @@ class StalledNodeError(CraftError):
 _STALLED = "stalled: "
 
 
-def stall_message(nodes: list[str], topic: str, silent_s: float) -> str:
+def stall_message(nodes: list[str], topic: str, silent_s: float, at_ns: int = -1) -> str:
     """The one line of a StalledNodeError; stalled_node() reads the node back from it."""
     who = ",".join(nodes) or "?"
-    return (f"{_STALLED}{who} ({topic} silent for {silent_s:.1f} s while the sim held for "
-            "it); treating it as dead")
+    at = f" at {at_ns / 1e9:.3f} s" if at_ns >= 0 else ""
+    return (f"{_STALLED}{who} ({topic} stuck{at} for {silent_s:.1f} s while the sim held "
+            "for it); treating it as dead")
 
 
 def stalled_node(line: str) -> str | None:

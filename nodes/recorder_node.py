@@ -117,9 +117,13 @@ class RecorderNode(Node):
     def on_message(self, topic: c.Topic, data: bytes) -> None:
         now = self.now_ns()
         if topic.type in STAMPED_TYPES and topic.qos.durability is c.Durability.VOLATILE:
-            now = log_time_ns(now, cdr_stamp_ns(data))
             if topic.name == c.CLOCK.name:
-                self._recorded_clock_ns = now
+                # The clock is its own time: served before this node's clock has taken a
+                # reset's jump (up to 1 s), it must not be clamped to the old time, or the
+                # progress would stay behind a sim that holds for it.
+                now = self._recorded_clock_ns = cdr_stamp_ns(data)
+            else:
+                now = log_time_ns(now, cdr_stamp_ns(data))
             self._last[topic.name] = (now, data)
             if self.writer is not None:
                 if now < self.writer.summary.start_ns:

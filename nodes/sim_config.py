@@ -107,21 +107,24 @@ def sim_time_ns(steps: int, physics_hz: int) -> int:
 
 @dataclass
 class Pacer:
-    """A node the sim must not outrun: the sim time it has reached, and when it said so.
+    """A node the sim must not outrun: the sim time it has reached, and when it got there.
 
     The sim never steps past progress + lead: with a lead of one period of what the pacer
     reacts to, it holds exactly at that pacer's next message until the pacer has acted on it.
+    `wall` is when the progress last moved (or was released): a heartbeat repeating the same
+    stamp is no progress, so a pacer stuck while the sim holds for it counts as silent.
     """
 
     topic: str
     lead_ns: int
-    progress_ns: int = -1  # -1: not heard from (or gone silent)
+    progress_ns: int = -1  # -1: not heard from (or released)
     wall: float = 0.0
 
     def on_progress(self, msg: Clock) -> None:
         t = m.from_time(msg.clock)
-        self.progress_ns = -1 if t == 0 else max(self.progress_ns, t)  # 0: released
-        self.wall = time.monotonic()
+        progress = -1 if t == 0 else max(self.progress_ns, t)  # 0: released
+        if progress != self.progress_ns:
+            self.progress_ns, self.wall = progress, time.monotonic()
 
     def behind(self, next_ns: int, step_ns: int) -> bool:
         """Whether stepping to next_ns would take the sim past this live pacer's progress plus

@@ -138,12 +138,14 @@ class SimNode(Node):
                                                   "not waiting for it")
                         pacer.progress_ns = -1
                         break
-                    self.get_logger().warning(f"holding for {pacer.topic}, silent for "
-                                              f"{silent:.1f} s")
+                    self.get_logger().warning(
+                        f"holding at {next_ns / 1e9:.3f} s for {pacer.topic}, stuck at "
+                        f"{pacer.progress_ns / 1e9:.3f} s for {silent:.1f} s")
                 if silent > cfg.stall_timeout_s:
                     names = sorted({i.node_name for i in
                                     self.get_publishers_info_by_topic(pacer.topic)})
-                    raise StalledNodeError(stall_message(names, pacer.topic, silent))
+                    raise StalledNodeError(stall_message(names, pacer.topic, silent,
+                                                         pacer.progress_ns))
                 t0 = time.perf_counter()
                 executor.spin_once(timeout_sec=0.05)  # returns at the pacer's next message
                 self.timing["pacer_wait"] += time.perf_counter() - t0

@@ -6,9 +6,10 @@ from nodes.common import stall_message, stalled_node
 
 
 def test_the_stalled_node_is_read_back_from_the_line_a_launcher_keeps():
-    line = "error: sim: " + stall_message(["recorder"], "/craft/recorder/progress", 10.04)
-    assert line.endswith("stalled: recorder (/craft/recorder/progress silent for 10.0 s while "
-                         "the sim held for it); treating it as dead")
+    line = "error: sim: " + stall_message(["recorder"], "/craft/recorder/progress", 10.04,
+                                          2_500_000_000)
+    assert line.endswith("stalled: recorder (/craft/recorder/progress stuck at 2.500 s for "
+                         "10.0 s while the sim held for it); treating it as dead")
     assert stalled_node(line) == "recorder"
     assert stalled_node(stall_message(["planner", "grasp_executor"], "/t", 1)) == "planner"
     assert stalled_node(stall_message([], "/t", 1)) == "?"
