@@ -115,7 +115,9 @@ class RecorderNode(Node):
 
     # --- data ---------------------------------------------------------------------------
     def on_message(self, topic: c.Topic, data: bytes) -> None:
-        now = self.now_ns()
+        # The latest /clock either way it arrives: this node's clock, or the raw /clock
+        # subscription below when it was served first (a replayed BEGIN right after its tick).
+        now = max(self.now_ns(), self._recorded_clock_ns)
         if topic.type in STAMPED_TYPES and topic.qos.durability is c.Durability.VOLATILE:
             if topic.name == c.CLOCK.name:
                 # The clock is its own time: served before this node's clock has taken a

@@ -10,9 +10,10 @@ waits.
 
 from __future__ import annotations
 
+import itertools
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,7 +25,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from craft_ros.bags.errors import BagError
-from craft_ros.bags.reader import bag_info, iter_raw
+from craft_ros.bags.reader import RawMessage, bag_info, iter_raw
 from craft_ros.codec import CodecError
 from craft_ros.episode import EpisodeEvent, EpisodeMessage, RecorderState, RecorderStatus
 from craft_ros.errors import ConfigError
@@ -158,7 +159,7 @@ class ReplayNode(Node):
         wall0 = time.monotonic()
         first = None
         clock_ns = 0
-        for msg in iter_raw(self.bag):
+        for msg in clock_first(iter_raw(self.bag)):
             if not self.context.ok():
                 return
             first = msg.log_ns if first is None else first
@@ -182,6 +183,14 @@ class ReplayNode(Node):
         end = time.monotonic() + seconds
         while time.monotonic() < end and self.context.ok():
             executor.spin_once(timeout_sec=0.01)
+
+
+def clock_first(messages: Iterable[RawMessage]) -> Iterator[RawMessage]:
+    """Messages in bag order, but /clock first among those of one bag time: a recorder then
+    has the time of an episode event before the event (a bag holds BEGIN before the tick of
+    its own instant, which the recorder wrote after opening the episode)."""
+    for _, same_time in itertools.groupby(messages, key=lambda m: m.log_ns):
+        yield from sorted(same_time, key=lambda m: m.topic != c.CLOCK.name)
 
 
 def main(args: list[str] | None = None) -> None:

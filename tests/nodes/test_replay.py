@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 from rosbags.highlevel import AnyReader
 
+from craft_ros.bags.layout import read_sidecar
 from craft_ros.bags.reader import verify_bag
 from launch_py.graphs import recorder_graph
 from msgs_py import contract as c
@@ -44,6 +45,9 @@ def test_replay_then_rerecord_gives_identical_counts_and_payloads(
     assert probe.spin_until(lambda: (again / "metadata.yaml").exists(), timeout=30)
     report = verify_bag(again)
     assert report.ok, report.problems
+    # The episode opens at its own time (the tick of BEGIN's instant is replayed before it).
+    first, second = read_sidecar(recorded_bag), read_sidecar(again)
+    assert (second.start_ns, second.segments) == (first.start_ns, first.segments)
     original, rerecorded = payloads(recorded_bag), payloads(again)
     assert {k: len(v) for k, v in rerecorded.items()} == {k: len(v) for k, v in original.items()}
     for topic, msgs in original.items():
