@@ -150,18 +150,28 @@ _STALLED = "stalled: "
 
 
 def stall_message(nodes: list[str], topic: str, silent_s: float, at_ns: int = -1) -> str:
-    """The one line of a StalledNodeError; stalled_node() reads the node back from it."""
-    who = ",".join(nodes) or "?"
+    """The one line of a StalledNodeError; stalled_node() reads the node back from it.
+
+    nodes: the topic's publishers. With several (every motion node reports on one topic)
+    the stalled one cannot be told apart: the line names the topic's role instead, e.g.
+    "motion", and lists them."""
+    known = [n for n in nodes if n and not n.startswith("_")]  # _NODE_NAME_UNKNOWN_
+    if len(nodes) == 1 and known:
+        who, which = known[0], ""
+    else:
+        parts = topic.strip("/").split("/")
+        who = parts[1] if len(parts) > 2 else topic
+        which = f"; one of {', '.join(known + ['?'] * (len(nodes) - len(known))) or '?'}"
     at = f" at {at_ns / 1e9:.3f} s" if at_ns >= 0 else ""
     return (f"{_STALLED}{who} ({topic} stuck{at} for {silent_s:.1f} s while the sim held "
-            "for it); treating it as dead")
+            f"for it{which}); treating it as dead")
 
 
 def stalled_node(line: str) -> str | None:
-    """The node a stall_message names (the first, if several), or None."""
+    """The node (or role) a stall_message names, or None."""
     if _STALLED not in line:
         return None
-    return line.split(_STALLED, 1)[1].split(" ", 1)[0].split(",")[0]
+    return line.split(_STALLED, 1)[1].split(" ", 1)[0]
 
 # Set by launch_py.launcher in every node's environment: the pid of the launching process.
 PARENT_PID_ENV = "CRAFT_PARENT_PID"
