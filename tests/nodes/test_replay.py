@@ -45,9 +45,14 @@ def test_replay_then_rerecord_gives_identical_counts_and_payloads(
     assert probe.spin_until(lambda: (again / "metadata.yaml").exists(), timeout=30)
     report = verify_bag(again)
     assert report.ok, report.problems
-    # The episode opens at its own time (the tick of BEGIN's instant is replayed before it).
+    # The episode opens at its own time (the tick of BEGIN's instant is replayed before it)
+    # and changes stage where it did. It ends at the last tick the bag holds: the live
+    # recorder's clock may have been ahead of it at END by up to the sim's lead (0.25 s).
     first, second = read_sidecar(recorded_bag), read_sidecar(again)
-    assert (second.start_ns, second.segments) == (first.start_ns, first.segments)
+    assert [(g.start_ns, g.stage) for g in second.segments] == [
+        (g.start_ns, g.stage) for g in first.segments]
+    assert second.start_ns == first.start_ns
+    assert 0 <= first.end_ns - second.end_ns <= 0.25e9
     original, rerecorded = payloads(recorded_bag), payloads(again)
     assert {k: len(v) for k, v in rerecorded.items()} == {k: len(v) for k, v in original.items()}
     for topic, msgs in original.items():
