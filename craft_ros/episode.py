@@ -8,7 +8,9 @@ EpisodeSummary in the bag's metadata (rosbag2 custom_data) and in a sidecar file
 from __future__ import annotations
 
 import json
+import os
 import re
+import socket
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field, replace
 from enum import StrEnum
@@ -232,6 +234,34 @@ def segments_from_transitions(transitions: list[tuple[int, Stage]], start_ns: in
         else:
             out.append(Segment(a, b, stage))
     return tuple(out)
+
+
+def opening_summary(body: dict[str, Any], start_ns: int) -> EpisodeSummary:
+    """The RECORDING summary a recorder opens a bag with, from the BEGIN event's body, its
+    writer named (pid and host: a later scan tells a dead writer's bag); EpisodeError if the
+    body is not an episode."""
+    info = {**dict(body.get("info") or {}), "recorder_pid": os.getpid(),
+            "host": socket.gethostname()}
+    return EpisodeSummary.from_dict({**body, "start_ns": start_ns, "status": "recording",
+                                     "info": info})
+
+
+def closing_outcome(summary: EpisodeSummary, body: dict[str, Any],
+                    segments: tuple[Segment, ...], end_ns: int,
+                    holes: list[dict[str, Any]], reason: str
+                    ) -> tuple[EpisodeSummary, BagStatus]:
+    """The summary and status a recorder closes a bag with, from the END event's body: the
+    task side's outcome, DISCARDED if it gave up, INCOMPLETE (with the reason and every hole)
+    if data went missing."""
+    info = dict(body.get("info") or {})
+    score = body.get("score")
+    final = summary.with_outcome(None if body.get("success") is None else bool(body["success"]),
+                                 None if score is None else float(score), segments, end_ns,
+                                 summary.status, **info)
+    if holes:
+        return (final.with_outcome(final.success, final.score, segments, end_ns, final.status,
+                                   interrupted=reason, holes=holes), BagStatus.INCOMPLETE)
+    return final, BagStatus.DISCARDED if info.get("discarded") else BagStatus.COMPLETE
 
 
 def expected_stages(kind: EpisodeKind) -> tuple[Stage, ...]:

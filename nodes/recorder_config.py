@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from craft_ros.bags.reader import STAMPED_TYPES
 from craft_ros.bags.writer import Compression
 from craft_ros.errors import ConfigError
 from msgs_py import contract as c
@@ -34,3 +35,9 @@ class RecorderConfig:
         names = self.topics or tuple(t.name for t in c.RECORDED_TOPICS)
         names = tuple(dict.fromkeys((*names, c.EPISODE.name, c.STAGE.name)))
         return tuple(c.TOPICS_BY_NAME[n] for n in names)
+
+    @property
+    def periodic(self) -> tuple[str, ...]:
+        """Recorded topics that come on a rate grid, stamped (checked for holes)."""
+        return tuple(t.name for t in self.recorded if t.type in STAMPED_TYPES
+                     and t.qos.durability is c.Durability.VOLATILE)

@@ -9,21 +9,16 @@ on how loaded the machine was. The latest message of each latched topic (instruc
 static camera pose) is written at the start of each bag, so every bag stands alone. The
 status confirms each stage transition (the task side waits for it while the sim holds).
 
-Each periodic sensor topic is checked for holes (craft_ros.bags.continuity): a bag whose
-stream has a gap of over 2.5 periods is closed as incomplete, naming the topic, the span and
-the count missing, never as complete, and the status tells the task side (which collects the
-scene again).
+A bag with a hole in a periodic sensor topic (craft_ros.bags.continuity) closes as
+incomplete, never as complete, and the status tells the task side.
 
-The recorder publishes its progress: the stamp of the last /clock message it has recorded
-(not its own clock, which skips ahead to the newest tick). The sim node and the replay never
-run more than their lead past it (back-pressure), which with reliable, deep queues is what
-makes recording lossless.
+The recorder publishes its progress, the stamp of the last /clock message it has recorded;
+the sim node and the replay never run more than their lead past it (back-pressure), which
+with reliable, deep queues makes recording lossless.
 """
 
 from __future__ import annotations
 
-import os
-import socket
 import sys
 from dataclasses import replace
 from functools import partial
@@ -39,17 +34,17 @@ from std_msgs.msg import String
 from craft_ros.bags.continuity import ContinuityTracker, holes_reason
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import SHUT_DOWN, open_out_dir
-from craft_ros.bags.reader import STAMPED_TYPES, cdr_stamp_ns
-from craft_ros.bags.writer import EpisodeBagWriter, log_time_ns
+from craft_ros.bags.reader import cdr_stamp_ns
+from craft_ros.bags.writer import EpisodeBagWriter, arrival_ns
 from craft_ros.codec import CodecError
 from craft_ros.episode import (
-    BagStatus,
     EpisodeError,
     EpisodeEvent,
     EpisodeMessage,
-    EpisodeSummary,
     RecorderState,
     RecorderStatus,
+    closing_outcome,
+    opening_summary,
     segments_from_transitions,
 )
 from craft_ros.types import Stage
@@ -72,16 +67,14 @@ class RecorderNode(Node):
         for warning in warnings:
             self.get_logger().warning(warning)
         self.topics = self.config.recorded
-        self.writer: EpisodeBagWriter | None = None
+        self.writer: EpisodeBagWriter | None = None  # the open episode's bag
         self._latched: dict[str, bytes] = {}
         self._transitions: list[tuple[int, Stage]] = []
         self._stage = Stage.IDLE
         self._status = RecorderStatus(RecorderState.IDLE)
         self._recorded_clock_ns = -1  # stamp of the last /clock message taken here
         self._last: dict[str, tuple[int, bytes]] = {}  # volatile sensor topic -> (stamp, data)
-        self.continuity = ContinuityTracker(
-            t.name for t in self.topics
-            if t.type in STAMPED_TYPES and t.qos.durability is c.Durability.VOLATILE)
+        self.continuity = ContinuityTracker(self.config.periodic)
         self.pub_status = publisher(self, c.RECORDER_STATUS)
         self.pub_progress = publisher(self, c.RECORDER_PROGRESS)
         for topic in self.topics:
@@ -89,8 +82,7 @@ class RecorderNode(Node):
                                      partial(self.on_message, topic), qos_profile(topic.qos),
                                      raw=True)
         self.create_timer(self.config.progress_period_s, self.publish_progress)
-        # And on the wall clock: a sim that holds for this recorder (a restarted one, say)
-        # stops sim time, and with it the timer above.
+        # And on the wall clock: a sim holding for this recorder stops sim time.
         self.create_timer(PROGRESS_HEARTBEAT_S, self.publish_progress,
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.publish_status("idle")
@@ -115,17 +107,13 @@ class RecorderNode(Node):
 
     # --- data ---------------------------------------------------------------------------
     def on_message(self, topic: c.Topic, data: bytes) -> None:
-        # The latest /clock either way it arrives: this node's clock, or the raw /clock
-        # subscription below when it was served first (a replayed BEGIN right after its tick).
+        # The latest /clock, whether this node's clock or the raw /clock subscription got it
+        # first (a replayed BEGIN right after its tick).
         now = max(self.now_ns(), self._recorded_clock_ns)
-        if topic.type in STAMPED_TYPES and topic.qos.durability is c.Durability.VOLATILE:
+        if topic.name in self.continuity.topics:  # periodic, stamped sensor topics
+            now = arrival_ns(now, cdr_stamp_ns(data), topic.name == c.CLOCK.name)
             if topic.name == c.CLOCK.name:
-                # The clock is its own time: served before this node's clock has taken a
-                # reset's jump (up to 1 s), it must not be clamped to the old time, or the
-                # progress would stay behind a sim that holds for it.
-                now = self._recorded_clock_ns = cdr_stamp_ns(data)
-            else:
-                now = log_time_ns(now, cdr_stamp_ns(data))
+                self._recorded_clock_ns = now
             self._last[topic.name] = (now, data)
             if self.writer is not None:
                 if now < self.writer.summary.start_ns:
@@ -184,10 +172,7 @@ class RecorderNode(Node):
             self.get_logger().warning(f"{old}: no END before the next BEGIN; marked incomplete")
             self.writer = None
         try:
-            info = {**dict(body.get("info") or {}), "recorder_pid": os.getpid(),
-                    "host": socket.gethostname()}
-            summary = EpisodeSummary.from_dict({**body, "start_ns": now, "status": "recording",
-                                                "info": info})
+            summary = opening_summary(body, now)
         except EpisodeError as e:
             self.get_logger().error(f"ignoring BEGIN: {e}")
             self.publish_status("error", episode_id=body.get("episode_id"), reason=str(e))
@@ -222,20 +207,11 @@ class RecorderNode(Node):
         self.writer = None
         summary = writer.summary
         segments = segments_from_transitions(self._transitions, summary.start_ns, now)
-        score = body.get("score")
-        final = summary.with_outcome(
-            None if body.get("success") is None else bool(body["success"]),
-            None if score is None else float(score), segments, now, summary.status,
-            **dict(body.get("info") or {}))
-        discarded = bool((body.get("info") or {}).get("discarded"))
-        status = BagStatus.DISCARDED if discarded else BagStatus.COMPLETE
         holes = self.continuity.holes(summary.start_ns)
         reason = holes_reason(holes, summary.start_ns)
+        final, status = closing_outcome(summary, body, segments, now,
+                                        [h.to_dict() for h in holes], reason)
         if holes:
-            final = final.with_outcome(final.success, final.score, final.segments,
-                                       final.end_ns, final.status, interrupted=reason,
-                                       holes=[h.to_dict() for h in holes])
-            status = BagStatus.INCOMPLETE
             self.get_logger().error(f"{summary.episode_id}: {reason}; kept as incomplete")
         try:
             closed = writer.close(final, self.out_dir if self.config.index else None, status)

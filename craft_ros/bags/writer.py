@@ -60,6 +60,14 @@ def log_time_ns(now_ns: int, stamp_ns: int) -> int:
         return stamp_ns
     return now_ns
 
+def arrival_ns(now_ns: int, stamp_ns: int, is_clock: bool) -> int:
+    """Log time of a stamped message served at clock now_ns: a /clock message is its own time
+    (one served before the recorder's clock took a reset's jump of up to 1 s must not be
+    clamped to the old time, or the recorder's progress stays behind a sim holding for it);
+    a sensor message's as log_time_ns says."""
+    return stamp_ns if is_clock else log_time_ns(now_ns, stamp_ns)
+
+
 class Compression(StrEnum):
     """MCAP chunk compression of a bag."""
 

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
-from craft_ros.bags.writer import MAX_STAMP_LAG_NS, MAX_STAMP_LEAD_NS, log_time_ns
+from craft_ros.bags.writer import (
+    MAX_STAMP_LAG_NS,
+    MAX_STAMP_LEAD_NS,
+    arrival_ns,
+    log_time_ns,
+)
 
 S = 1_000_000_000
 
@@ -19,3 +24,9 @@ def test_stamps_far_from_the_clock_are_not_believed():
     assert log_time_ns(now, now - MAX_STAMP_LAG_NS - 1) == now
     assert log_time_ns(now, 0) == now
     assert log_time_ns(now, -5) == now
+
+
+def test_a_clock_message_is_its_own_time_a_sensor_stamp_is_believed_within_bounds():
+    assert arrival_ns(3_000_000_000, 4_000_000_000, is_clock=True) == 4_000_000_000
+    assert arrival_ns(3_000_000_000, 4_000_000_000, is_clock=False) == 3_000_000_000
+    assert arrival_ns(3_000_000_000, 3_100_000_000, is_clock=False) == 3_100_000_000
