@@ -99,6 +99,30 @@ class SimNodeConfig:
         return CameraConfig(self.image_width, self.image_height, self.fov_deg)
 
 
+@dataclass(frozen=True)
+class Due:
+    """What the sim publishes after one physics step."""
+
+    clock: bool
+    joints: bool  # joint states and the end-effector pose
+    cameras: bool  # both cameras and the ground-truth object markers
+    diagnostics: bool  # once per sim second
+
+    @property
+    def published(self) -> bool:
+        """Whether anything other nodes react to goes out (diagnostics alone do not count)."""
+        return self.clock or self.joints or self.cameras
+
+
+def due_at(step: int, cfg: SimNodeConfig) -> Due:
+    """The sim's publication schedule: every rate a divisor of physics_hz, so each stream
+    is on an exact grid of steps (a clock_hz of 0 = every step)."""
+    hz = cfg.physics_hz
+    return Due(not cfg.clock_hz or step % (hz // cfg.clock_hz) == 0,
+               step % (hz // cfg.joint_state_hz) == 0, step % (hz // cfg.camera_hz) == 0,
+               step % hz == 0)
+
+
 def sim_time_ns(steps: int, physics_hz: int) -> int:
     """Sim time after `steps` physics steps: exact at every whole divisor of the rate (24
     steps at 240 Hz are 0.1 s to the nanosecond), so paced nodes meet the sim on a grid."""

@@ -10,6 +10,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from craft_ros.catalog import Shape, get_object
 from craft_ros.geometry import Pose
+from craft_ros.scene import Scene, SettledState
 from craft_ros.trajectory import JointTrajectory, TrajectoryError
 from msgs_py import contract as c
 from msgs_py import messages as m
@@ -39,6 +40,12 @@ def object_markers(poses: dict[str, Pose], now: int) -> MarkerArray:
         mk.color.r, mk.color.g, mk.color.b, mk.color.a = obj.rgba
         markers.markers.append(mk)
     return markers
+
+
+def scene_payload(scene: Scene, stamp_ns: int, settled: SettledState) -> dict[str, object]:
+    """/sim/scene's JSON (and /sim/reset's answer): the scene, when, and the world it settled
+    into."""
+    return {**scene.to_dict(), "stamp_ns": stamp_ns, "settled": settled.to_dict()}
 
 
 def timing_diagnostics(timing: dict[str, float], steps: int, now: int) -> DiagnosticArray:

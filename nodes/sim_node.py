@@ -27,18 +27,12 @@ from craft_ros.trajectory import JointTrajectory, TrajectoryError
 from craft_ros.types import Split
 from msgs_py import contract as c
 from msgs_py import messages as m
-from nodes.common import (
-    StalledNodeError,
-    main_for,
-    publisher,
-    qos_profile,
-    stall_message,
-    subscription,
-)
+from nodes.common import main_for, publisher, subscription
 from nodes.parameters import declare_config
 from nodes.poses import pose_stamped
-from nodes.sim_config import Pacer, SimNodeConfig, sim_time_ns
-from nodes.sim_messages import object_markers, timing_diagnostics, to_trajectory
+from nodes.sim_config import SimNodeConfig, due_at, sim_time_ns
+from nodes.sim_messages import object_markers, scene_payload, timing_diagnostics, to_trajectory
+from nodes.sim_pacing import PacerGate
 from sim_bridge.world import SimWorld
 
 
@@ -73,14 +67,7 @@ class SimNode(Node):
             self.pub_camera[cam] = tuple(publisher(self, t) for t in (color, depth, info, pose))
         subscription(self, c.ARM_TRAJECTORY, self.on_trajectory)
         subscription(self, c.GRIPPER_COMMAND, self.on_gripper)
-        # Back-pressure: nodes that must see every step report the sim time they reached.
-        self.pacers = [Pacer(t.name, int(lead * 1e9)) for t, lead in (
-            (c.RECORDER_PROGRESS, cfg.recorder_lead_s), (c.POLICY_PROGRESS, cfg.policy_lead_s),
-            (c.MOTION_PROGRESS, cfg.motion_lead_s), (c.DETECTOR_PROGRESS, cfg.detector_lead_s))
-            if lead > 0]
-        for pacer in self.pacers:
-            self.create_subscription(Clock, pacer.topic, pacer.on_progress,
-                                     qos_profile(c.RECORDER_PROGRESS.qos))
+        self.pacers = PacerGate(self, cfg)  # back-pressure
         self.create_service(Trigger, c.SIM_RESET.name, self.on_reset)
         self.create_service(SetBool, c.SIM_PAUSE.name, self.on_pause)
         self.paused = False
@@ -117,39 +104,6 @@ class SimNode(Node):
         start = m.from_time(msg.header.stamp)
         self._trajectory_start_ns = start if start > self.now_ns else self.now_ns
 
-    def wait_for_pacers(self, executor: SingleThreadedExecutor) -> None:
-        """Hold physics while the next step would take it past a live pacer's lead.
-
-        Never runs free of a pacer that is still there: one whose topic lost every
-        publisher (its node died) is let go, one silent for stall_timeout_s while the sim
-        holds for it is treated as dead (StalledNodeError: the sim exits and the graph is
-        restarted, so no bag is recorded with a gap)."""
-        cfg = self.config
-        next_ns = sim_time_ns(self.steps + 1, cfg.physics_hz)
-        for pacer in self.pacers:
-            since = time.monotonic()  # silence counts from here: a long pause is no silence
-            warned = False
-            while pacer.behind(next_ns, self.step_ns) and self.context.ok() and not self.paused:
-                silent = time.monotonic() - max(pacer.wall, since)
-                if silent > cfg.pacer_warn_s and not warned:
-                    warned = True
-                    if self.count_publishers(pacer.topic) == 0:
-                        self.get_logger().warning(f"{pacer.topic} has no publisher left; "
-                                                  "not waiting for it")
-                        pacer.progress_ns = -1
-                        break
-                    self.get_logger().warning(
-                        f"holding at {next_ns / 1e9:.3f} s for {pacer.topic}, stuck at "
-                        f"{pacer.progress_ns / 1e9:.3f} s for {silent:.1f} s")
-                if silent > cfg.stall_timeout_s:
-                    names = sorted({i.node_name for i in
-                                    self.get_publishers_info_by_topic(pacer.topic)})
-                    raise StalledNodeError(stall_message(names, pacer.topic, silent,
-                                                         pacer.progress_ns))
-                t0 = time.perf_counter()
-                executor.spin_once(timeout_sec=0.05)  # returns at the pacer's next message
-                self.timing["pacer_wait"] += time.perf_counter() - t0
-
     def on_gripper(self, msg: Float64) -> None:
         self.world.command_gripper(float(msg.data))
 
@@ -172,13 +126,9 @@ class SimNode(Node):
             self.steps = (self.steps // cfg.physics_hz + 1) * cfg.physics_hz
             self.now_ns = sim_time_ns(self.steps, cfg.physics_hz)
             self._clock_jumped = True
-        payload = scene.to_dict()
-        payload["stamp_ns"] = self.now_ns
-        payload["settled"] = SettledState(
-            self.world.object_poses(),
-            tuple(self.world.joints().position[:len(c.ARM_JOINTS)])).to_dict()
+        payload = scene_payload(scene, self.now_ns, SettledState(
+            self.world.object_poses(), tuple(self.world.joints().position[:len(c.ARM_JOINTS)])))
         self.pub_scene.publish(String(data=json.dumps(payload, sort_keys=True)))
-        _color, _depth, _info, _pose = c.camera_topics("table")
         self.pub_camera["table"][3].publish(
             pose_stamped(self.world.camera_pose("table"), self.now_ns, c.BASE_FRAME))
         if jumped:
@@ -209,28 +159,26 @@ class SimNode(Node):
 
     def publish_due(self) -> bool:
         """Publish everything due at the current step; whether anything was."""
-        cfg, world, now, step = self.config, self.world, self.now_ns, self.steps
-        published = not cfg.clock_hz or step % (cfg.physics_hz // cfg.clock_hz) == 0
-        if published:
+        cfg, world, now = self.config, self.world, self.now_ns
+        due = due_at(self.steps, cfg)
+        if due.clock:
             self.pub_clock.publish(Clock(clock=m.to_time(now)))
-        if step % (cfg.physics_hz // cfg.joint_state_hz) == 0:
-            published = True
+        if due.joints:
             j = world.joints()
             self.pub_joints.publish(m.joint_state(c.JOINT_NAMES, j.position, j.velocity,
                                                   j.effort, now))
             self.pub_ee.publish(pose_stamped(world.ee_pose(), now, c.BASE_FRAME))
-        if step % (cfg.physics_hz // cfg.camera_hz) == 0:
-            published = True
-            if cfg.cameras_enabled:
-                for cam in cfg.cameras:
-                    self.publish_camera(cam, now)
+        if due.cameras:
+            for cam in cfg.cameras if cfg.cameras_enabled else ():
+                self.publish_camera(cam, now)
             self.publish_objects(now)
-        if step % cfg.physics_hz == 0:
+        if due.diagnostics:
             self.publish_diagnostics(now)
-        return published
+        return due.published
 
     def publish_diagnostics(self, now: int) -> None:
         """Cumulative wall time by activity (the collection benchmark reads it from bags)."""
+        self.timing["pacer_wait"] = self.pacers.wait_s
         self.pub_diag.publish(timing_diagnostics(self.timing, self.world.steps, now))
 
     def publish_camera(self, cam: str, now: int) -> None:
@@ -272,7 +220,8 @@ class SimNode(Node):
                     continue
                 if published:
                     executor.spin_once(timeout_sec=0.0)
-                self.wait_for_pacers(executor)
+                self.pacers.hold(executor, sim_time_ns(self.steps + 1, self.config.physics_hz),
+                                 self.step_ns, lambda: self.paused)
                 if self.paused:
                     continue  # paused while held: not one step more
                 published = self.step_once()

@@ -158,3 +158,35 @@ def test_the_sim_never_steps_past_a_pacers_progress_plus_its_lead():
     joints.progress_ns = sim_time_ns(16, 240)
     assert not joints.behind(sim_time_ns(24, 240), step)  # 33_333_334 ns on: still allowed
     assert joints.behind(sim_time_ns(25, 240), step)
+
+
+def test_a_repeated_heartbeat_is_no_progress_a_release_is():
+    from rosgraph_msgs.msg import Clock
+
+    from msgs_py.messages import to_time
+    from nodes.sim_config import Pacer
+
+    pacer = Pacer("/craft/motion/progress", 1)
+    pacer.on_progress(Clock(clock=to_time(5)))
+    moved = pacer.wall
+    assert (pacer.progress_ns, moved > 0) == (5, True)
+    pacer.on_progress(Clock(clock=to_time(5)))  # the same stamp again (a heartbeat)
+    pacer.on_progress(Clock(clock=to_time(4)))  # an older one
+    assert (pacer.progress_ns, pacer.wall) == (5, moved)
+    pacer.on_progress(Clock(clock=to_time(0)))  # released
+    assert pacer.progress_ns == -1
+    assert pacer.wall >= moved
+
+
+def test_the_publication_schedule_is_an_exact_grid_of_steps():
+    from nodes.sim_config import SimNodeConfig, due_at
+
+    cfg = SimNodeConfig()  # 240 Hz physics, joints 120 Hz, cameras 30 Hz, clock every step
+    dues = [due_at(k, cfg) for k in range(1, 241)]
+    assert sum(d.clock for d in dues) == 240
+    assert sum(d.joints for d in dues) == 120
+    assert [k for k, d in enumerate(dues, 1) if d.cameras] == list(range(8, 241, 8))
+    assert [k for k, d in enumerate(dues, 1) if d.diagnostics] == [240]
+    slow = SimNodeConfig(clock_hz=60)
+    assert [k for k in range(1, 13) if due_at(k, slow).published] == [2, 4, 6, 8, 10, 12]
+    assert not due_at(1, slow).published
