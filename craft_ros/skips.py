@@ -50,12 +50,17 @@ class SkipLog:
         self.path = (Path(directory) / f"{socket.gethostname()}-{os.getpid()}.jsonl"
                      if directory else None)
 
-    def add(self, scene: SkippedScene) -> None:
-        """Record one skipped scene (durably: the line survives a crash of the graph)."""
+    def add(self, scene: SkippedScene) -> bool:
+        """Record one skipped scene (durably: the line survives a crash of the graph); False
+        if it could not be written (a full disk: the collection goes on, the count is short)."""
         if self.path is None:
-            return
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        append_line(self.path, scene.to_json())
+            return False
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            append_line(self.path, scene.to_json())
+        except OSError:
+            return False
+        return True
 
 
 def read_skipped(directory: Path) -> list[SkippedScene]:

@@ -29,13 +29,15 @@ def test_cause_is_the_part_before_the_details():
 def test_a_log_round_trips_through_its_own_file(tmp_path: Path):
     log = SkipLog(tmp_path / "skipped")
     assert log.path is not None
-    log.add(scene(3, "no feasible grasp"))
-    log.add(scene(5, "no feasible grasp"))
+    assert log.add(scene(3, "no feasible grasp"))
+    assert log.add(scene(5, "no feasible grasp"))
     assert log.path.parent == tmp_path / "skipped"
     assert read_skipped(tmp_path / "skipped") == [scene(3, "no feasible grasp"),
                                                    scene(5, "no feasible grasp")]
     assert SkipLog(None).path is None
-    SkipLog("").add(scene(1, "x"))  # no directory: nothing written, no error
+    assert not SkipLog("").add(scene(1, "x"))  # no directory: nothing written, no error
+    (tmp_path / "file").write_text("in the way")
+    assert not SkipLog(tmp_path / "file" / "skipped").add(scene(1, "x"))  # unwritable: False
 
 
 def test_torn_lines_are_left_out_and_the_latest_word_on_a_seed_wins(tmp_path: Path):
