@@ -23,6 +23,7 @@ from craft_ros.atomic import stale_temporaries, write_json_atomic
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import (
     INDEX,
+    WRITER_DIED,
     explain_interruption,
     list_bags,
     mark_interrupted,
@@ -133,7 +134,7 @@ class BagState:
 
 
 def scan_bags(config: CollectConfig, sole_writer: bool = True,
-              reason: str = "recorder died while writing") -> BagState:
+              reason: str = WRITER_DIED) -> BagState:
     """The complete episodes of this collection (its split and kind) and all names in use.
 
     Bags whose writer died are marked INCOMPLETE (with reason) on the way: never deleted,
@@ -323,7 +324,7 @@ class Collection:
         """How messages name worker w."""
         return f"worker {w}"
 
-    def scan(self, reason: str = "recorder died while writing") -> BagState:
+    def scan(self, reason: str = WRITER_DIED) -> BagState:
         """What the output directory holds now (bags left recording marked with reason)."""
         return scan_bags(self.config, reason=reason)
 

@@ -55,7 +55,7 @@ from craft_cli.evaluate import (
     read_results,
 )
 from craft_ros.bags.errors import BagError
-from craft_ros.bags.layout import append_index, read_sidecar
+from craft_ros.bags.layout import WRITER_DIED, append_index, read_sidecar
 from craft_ros.episode import BagStatus, episode_id, next_attempt
 from craft_ros.errors import ConfigError
 from craft_ros.task import TaskManagerConfig, scene_budget
@@ -328,7 +328,7 @@ class WorkerRestarts(Collection):
     def recorded_by(self, w: int, bags: BagState) -> int:
         return self.worker.completed
 
-    def scan(self, reason: str = "recorder died while writing") -> BagState:
+    def scan(self, reason: str = WRITER_DIED) -> BagState:
         return scan_bags(self.config, sole_writer=False, reason=reason)  # others are writing
 
     def launcher(self, w: int, bags: BagState) -> Launcher:

@@ -16,6 +16,7 @@ SIDECAR = "craft_episode.json"  # inside each bag directory: status + summary
 INDEX = "episodes.jsonl"  # in the output directory: one line per finished episode
 CUSTOM_DATA_KEY = "craft.episode"  # rosbag2 custom_data key holding the summary JSON
 SHUT_DOWN = "recorder shut down mid-episode"  # a bag's reason when its graph was stopped
+WRITER_DIED = "recorder died while writing"  # ... when its recorder was killed
 
 
 def write_sidecar(bag: Path, summary: EpisodeSummary) -> None:
@@ -120,7 +121,7 @@ def open_out_dir(out_dir: str) -> tuple[Path, list[str]]:
     warnings = []
     for bag in list_bags(path):
         try:
-            if mark_interrupted(bag, "recorder died while writing") is not None:
+            if mark_interrupted(bag, WRITER_DIED) is not None:
                 warnings.append(f"{bag.name}: marked incomplete (writer died)")
         except OSError as e:  # a full disk: still RECORDING with no live writer = incomplete
             warnings.append(f"{bag.name}: cannot mark incomplete: {e.strerror}")
