@@ -12,9 +12,7 @@ status confirms each stage transition (the task side waits for it while the sim 
 A bag with a hole in a periodic sensor topic (craft_ros.bags.continuity) closes as
 incomplete, never as complete, and the status tells the task side.
 
-The recorder publishes its progress, the stamp of the last /clock message it has recorded;
-the sim node and the replay never run more than their lead past it (back-pressure), which
-with reliable, deep queues makes recording lossless.
+Its progress (the last /clock recorded) paces the sim and the replay: lossless recording.
 """
 
 from __future__ import annotations
@@ -54,8 +52,6 @@ from nodes.common import main_for, publish_message, publisher, qos_profile
 from nodes.parameters import declare_config
 from nodes.recorder_config import RecorderConfig
 
-PROGRESS_HEARTBEAT_S = 0.5  # wall s; well inside the sim's pacer_warn_s (2 s)
-
 
 class RecorderNode(Node):
     """Subscribes raw to the recorded topics and writes episode bags."""
@@ -73,6 +69,7 @@ class RecorderNode(Node):
         self._stage = Stage.IDLE
         self._status = RecorderStatus(RecorderState.IDLE)
         self._recorded_clock_ns = -1  # stamp of the last /clock message taken here
+        self._pending: bytes | None = None  # BEGIN waiting for sim time
         self._last: dict[str, tuple[int, bytes]] = {}  # volatile sensor topic -> (stamp, data)
         self.continuity = ContinuityTracker(self.config.periodic)
         self.pub_status = publisher(self, c.RECORDER_STATUS)
@@ -82,16 +79,14 @@ class RecorderNode(Node):
                                      partial(self.on_message, topic), qos_profile(topic.qos),
                                      raw=True)
         self.create_timer(self.config.progress_period_s, self.publish_progress)
-        # And on the wall clock: a sim holding for this recorder stops sim time.
-        self.create_timer(PROGRESS_HEARTBEAT_S, self.publish_progress,
+        self.create_timer(0.5, self.publish_progress,  # wall s, in case a held sim stops time
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.publish_status("idle")
         self.get_logger().info(
             f"recording {len(self.topics)} topics into {self.out_dir} "
             f"(compression {self.config.compression.value})")
 
-    def now_ns(self) -> int:
-        """Sim time (the node runs with use_sim_time)."""
+    def now_ns(self) -> int:  # sim time (the node runs with use_sim_time)
         return int(self.get_clock().now().nanoseconds)
 
     def publish_status(self, state: str, **extra: Any) -> None:
@@ -114,6 +109,9 @@ class RecorderNode(Node):
             now = arrival_ns(now, cdr_stamp_ns(data), topic.name == c.CLOCK.name)
             if topic.name == c.CLOCK.name:
                 self._recorded_clock_ns = now
+                pending, self._pending = self._pending, None
+                if pending is not None:  # a BEGIN that came before any sim time
+                    self.on_episode(pending, now)
             self._last[topic.name] = (now, data)
             if self.writer is not None:
                 if now < self.writer.summary.start_ns:
@@ -157,7 +155,9 @@ class RecorderNode(Node):
             self.get_logger().error(f"dropped malformed message on {c.EPISODE.name}: {e}")
             return
         body = event.to_dict()
-        if event.event is EpisodeEvent.BEGIN:
+        if event.event is EpisodeEvent.BEGIN and now <= 0:
+            self._pending = data  # no sim time yet (a restarted recorder): open at the first
+        elif event.event is EpisodeEvent.BEGIN:
             self.begin(body, now, data)
         else:
             if self.writer is not None:
