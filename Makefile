@@ -8,10 +8,15 @@ STAMP := $(VENV)/.installed
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+INTERFACES := $(wildcard interfaces/*/package.xml interfaces/*/CMakeLists.txt interfaces/*/msg/* \
+	interfaces/*/action/* interfaces/*/srv/* interfaces/cmake/* interfaces/build.sh)
+
+# The Python packages, then the robot interfaces with no wheel built into the venv (about 1.5 min).
+$(STAMP): pyproject.toml $(INTERFACES)
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip setuptools wheel
-	$(BIN)/pip install -e '.[dev,ray]'
+	$(BIN)/pip install -e '.[dev,ray,interfaces]'
+	interfaces/build.sh $(VENV)
 	touch $(STAMP)
 
 test: $(STAMP)

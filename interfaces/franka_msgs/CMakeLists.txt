@@ -1,0 +1,18 @@
+cmake_minimum_required(VERSION 3.16)
+project(franka_msgs)
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+set(deps action_msgs builtin_interfaces std_msgs unique_identifier_msgs service_msgs)
+foreach(dep ${deps})
+  find_package(${dep} REQUIRED)
+endforeach()
+include(${CMAKE_CURRENT_SOURCE_DIR}/../cmake/wheel_fixes.cmake)
+craft_fix_wheel_includes(${deps})
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/GraspEpsilon.msg"
+  "action/Grasp.action"
+  "action/Homing.action"
+  "action/Move.action"
+  DEPENDENCIES action_msgs builtin_interfaces std_msgs)
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
