@@ -173,6 +173,17 @@ RECORDER_PROGRESS = Topic("/craft/recorder/progress", "rosgraph_msgs/msg/Clock",
                           "sim never runs more than recorder_lead_s ahead of it", record=False)
 
 
+TF = Topic("/tf", "tf2_msgs/msg/TFMessage", SENSOR_QOS, Provider.ROBOT,
+           "the arm's moving links (parent-relative, as robot_state_publisher sends them), "
+           "with every camera frame")
+TF_STATIC = Topic("/tf_static", "tf2_msgs/msg/TFMessage", LATCHED_QOS, Provider.ROBOT,
+                  f"fixed frames: the hand, {EE_FRAME}, both camera optical frames "
+                  f"(extrinsics), latched")
+ARM_GOAL = Topic("/arm/goal_trajectory", "trajectory_msgs/msg/JointTrajectory", COMMAND_QOS,
+                 Provider.CRAFT, "record of each FollowJointTrajectory goal the arm accepted, "
+                 "stamped with its start (rosbag2 cannot record actions in Jazzy)")
+
+
 MOTION_REQUEST = Topic("/craft/motion/request", "std_msgs/msg/String", EVENT_QOS,
                        Provider.CRAFT, "planner goal: JSON MotionRequest (free or linear move "
                        "of the TCP to a pose)")
@@ -210,7 +221,10 @@ TOPICS: tuple[Topic, ...] = (
     EE_POSE,
     *camera_topics("table"),
     *camera_topics("wrist"),
+    TF,
+    TF_STATIC,
     ARM_TRAJECTORY,
+    ARM_GOAL,
     GRIPPER_COMMAND,
     INSTRUCTION,
     STAGE,
@@ -264,6 +278,29 @@ SEED_QUEUE = Service("/craft/seed_queue", "std_srvs/srv/Trigger",
 SERVICES: tuple[Service, ...] = (SIM_RESET, SIM_PAUSE, SEED_QUEUE)
 
 
+@dataclass(frozen=True)
+class Action:
+    """An action of the contract: what a ros2_control robot serves."""
+
+    name: str
+    type: str
+    description: str
+    provider: Provider = Provider.ROBOT
+
+
+FOLLOW_JOINT_TRAJECTORY = Action(
+    "/panda_arm_controller/follow_joint_trajectory", "control_msgs/action/FollowJointTrajectory",
+    "arm goals with joint_trajectory_controller's rules: its validation (unknown joints, "
+    "non-increasing times, non-zero final velocity, a goal that ends in the past), path and "
+    "goal tolerances, goal_time_tolerance, preemption by a new goal, cancel")
+GRIPPER_ACTION = Action(
+    "/panda_gripper/gripper_action", "control_msgs/action/GripperCommand",
+    "gripper goals as franka_gripper's gripper_action takes them: command.position = half "
+    "the fingertip opening (m); succeeds on reaching it or on stalling against an object")
+
+ACTIONS: tuple[Action, ...] = (FOLLOW_JOINT_TRAJECTORY, GRIPPER_ACTION)
+
+
 def contract_markdown() -> str:
     """The contract as a Markdown table (the README embeds this)."""
     rows = ["| topic | type | QoS | provided by | meaning |", "|---|---|---|---|---|"]
@@ -273,6 +310,9 @@ def contract_markdown() -> str:
         rows.append(f"| `{t.name}` | `{t.type}` | {q} | {t.provider.value} | {desc} |")
     for s in SERVICES:
         rows.append(f"| `{s.name}` (service) | `{s.type}` | - | {s.provider} | {s.description} |")
+    for a in ACTIONS:
+        rows.append(f"| `{a.name}` (action) | `{a.type}` | - | {a.provider.value} | "
+                    f"{a.description} |")
     return "\n".join(rows)
 
 

@@ -50,6 +50,13 @@ class SimNodeConfig:
     detector_lead_s: float = param(
         0.0, "nor ahead of a live detector (one camera period holds the sim at each table "
         "frame until it is reported); 0 = don't wait", lo=0.0)
+    hold_after_goal: bool = param(
+        True, "pause at the physics step an arm goal ends, before its result goes out (the "
+        "lockstep: whatever the client does next starts at the same step in every run; it "
+        "resumes the sim)", live=True)
+    reject_invalid_goals: bool = param(
+        False, "reject invalid arm goals as Jazzy's joint_trajectory_controller does (no "
+        "result); false: accept and abort them at once with the error code that says why")
     pacer_warn_s: float = param(
         2.0, "wall seconds of pacer silence before a warning (and a check that it is still "
         "there: a pacer whose topic has no publisher left is not waited for)", lo=0.0)

@@ -1,8 +1,10 @@
 """sim node: steps PyBullet at a fixed rate and publishes what a real Panda and its cameras would.
 
-Publishes /clock (every physics step), joint states and the end-effector pose, both cameras
-(RGB, depth, CameraInfo, extrinsics) and the /sim/... ground truth; executes arm trajectories
-and gripper commands; /sim/reset rebuilds the scene of its `seed` and `split` parameters.
+Publishes /clock (every physics step), joint states and the end-effector pose, /tf and
+/tf_static, both cameras (RGB, depth, CameraInfo, extrinsics) and the /sim/... ground truth;
+serves FollowJointTrajectory for the arm as ros2_control would (nodes.arm_controller) and
+takes fire-and-forget trajectories and gripper commands; /sim/reset rebuilds the scene of its
+`seed` and `split` parameters.
 """
 
 from __future__ import annotations
@@ -15,7 +17,6 @@ import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
@@ -27,11 +28,12 @@ from craft_ros.trajectory import JointTrajectory, TrajectoryError
 from craft_ros.types import Split
 from msgs_py import contract as c
 from msgs_py import messages as m
+from nodes.arm_controller import ArmController
 from nodes.common import main_for, publisher, subscription
 from nodes.parameters import declare_config
-from nodes.poses import pose_stamped
-from nodes.sim_config import SimNodeConfig, due_at, sim_time_ns
-from nodes.sim_messages import object_markers, scene_payload, timing_diagnostics, to_trajectory
+from nodes.sim_config import SimNodeConfig, sim_time_ns
+from nodes.sim_messages import scene_payload, to_trajectory
+from nodes.sim_outputs import SimOutputs
 from nodes.sim_pacing import PacerGate
 from sim_bridge.world import SimWorld
 
@@ -49,22 +51,13 @@ class SimNode(Node):
         self.steps = 0  # physics steps since start; sim time is sim_time_ns(steps)
         self.now_ns = 0
         self._clock_jumped = False  # by a reset: real-time pacing restarts
-        self._k = cfg.camera.intrinsics()
-        self._trajectory: JointTrajectory | None = None
+        self._trajectory: JointTrajectory | None = None  # from the fire-and-forget topic
         self._trajectory_start_ns = 0
-
-        self.pub_clock = publisher(self, c.CLOCK)
-        self.pub_joints = publisher(self, c.JOINT_STATES)
-        self.pub_ee = publisher(self, c.EE_POSE)
+        self.out = SimOutputs(self, self.world, cfg)
+        self.timing = self.out.timing
         self.pub_scene = publisher(self, c.SIM_SCENE)
-        self.pub_objects = publisher(self, c.SIM_OBJECTS)
-        self.pub_diag = publisher(self, c.DIAGNOSTICS)
-        self.timing = {"physics": 0.0, "render": 0.0, "publish": 0.0, "pacer_wait": 0.0,
-                       "paused": 0.0}
-        self.pub_camera = {}
-        for cam in c.CAMERAS:
-            color, depth, info, pose = c.camera_topics(cam)
-            self.pub_camera[cam] = tuple(publisher(self, t) for t in (color, depth, info, pose))
+        self.arm = ArmController(self, lambda: self.now_ns, self.measured_arm,
+                                 cfg.reject_invalid_goals)
         subscription(self, c.ARM_TRAJECTORY, self.on_trajectory)
         subscription(self, c.GRIPPER_COMMAND, self.on_gripper)
         self.pacers = PacerGate(self, cfg)  # back-pressure
@@ -101,11 +94,17 @@ class SimNode(Node):
         except TrajectoryError as e:
             self.get_logger().error(f"rejected trajectory: {e}")
             return
+        self.arm.preempt()
         start = m.from_time(msg.header.stamp)
         self._trajectory_start_ns = start if start > self.now_ns else self.now_ns
 
     def on_gripper(self, msg: Float64) -> None:
         self.world.command_gripper(float(msg.data))
+
+    def measured_arm(self) -> tuple[np.ndarray, np.ndarray]:
+        """Measured arm joint positions and velocities."""
+        j, n = self.world.joints(), len(c.ARM_JOINTS)
+        return np.array(j.position[:n]), np.array(j.velocity[:n])
 
     # --- simulation ---------------------------------------------------------------------
     def reset_world(self, seed: int, split: Split) -> dict[str, object]:
@@ -121,6 +120,7 @@ class SimNode(Node):
         scene = sample_scene(seed, split, pool, targets)
         self.world.reset(scene)
         self._trajectory = None
+        self.arm.preempt()
         jumped = self.steps > 0
         if jumped:
             self.steps = (self.steps // cfg.physics_hz + 1) * cfg.physics_hz
@@ -129,8 +129,7 @@ class SimNode(Node):
         payload = scene_payload(scene, self.now_ns, SettledState(
             self.world.object_poses(), tuple(self.world.joints().position[:len(c.ARM_JOINTS)])))
         self.pub_scene.publish(String(data=json.dumps(payload, sort_keys=True)))
-        self.pub_camera["table"][3].publish(
-            pose_stamped(self.world.camera_pose("table"), self.now_ns, c.BASE_FRAME))
+        self.out.publish_scene_statics(self.now_ns)
         if jumped:
             self.publish_due()
         self.get_logger().info(
@@ -141,63 +140,32 @@ class SimNode(Node):
     def step_once(self) -> bool:
         """One physics step and everything due at this step; whether it published any."""
         t_all, busy0 = time.perf_counter(), self.timing["physics"] + self.timing["render"]
-        cfg, world = self.config, self.world
-        if self._trajectory is not None:
+        world = self.world
+        targets = self.arm.targets(self.now_ns)
+        if targets is None and self._trajectory is not None:
             t = (self.now_ns - self._trajectory_start_ns) / 1e9
-            if t >= 0:
-                q, dq = self._trajectory.sample(t)
-                world.hold_arm(list(q), list(dq))
+            targets = self._trajectory.sample(t) if t >= 0 else None
+        if targets is not None:
+            world.hold_arm(list(targets[0]), list(targets[1]))
         t0 = time.perf_counter()
         world.step()
         self.timing["physics"] += time.perf_counter() - t0
         self.steps += 1
-        self.now_ns = sim_time_ns(self.steps, cfg.physics_hz)
+        self.now_ns = sim_time_ns(self.steps, self.config.physics_hz)
+        outcome = self.arm.update(self.now_ns)
+        if outcome is not None:
+            if not outcome.succeeded:
+                world.hold_arm(list(self.measured_arm()[0]))  # as the controller holds
+            if self.config.hold_after_goal:
+                self.paused = True
         published = self.publish_due()
         busy = self.timing["physics"] + self.timing["render"] - busy0
         self.timing["publish"] += time.perf_counter() - t_all - busy
-        return published
+        return published or outcome is not None
 
     def publish_due(self) -> bool:
         """Publish everything due at the current step; whether anything was."""
-        cfg, world, now = self.config, self.world, self.now_ns
-        due = due_at(self.steps, cfg)
-        if due.clock:
-            self.pub_clock.publish(Clock(clock=m.to_time(now)))
-        if due.joints:
-            j = world.joints()
-            self.pub_joints.publish(m.joint_state(c.JOINT_NAMES, j.position, j.velocity,
-                                                  j.effort, now))
-            self.pub_ee.publish(pose_stamped(world.ee_pose(), now, c.BASE_FRAME))
-        if due.cameras:
-            for cam in cfg.cameras if cfg.cameras_enabled else ():
-                self.publish_camera(cam, now)
-            self.publish_objects(now)
-        if due.diagnostics:
-            self.publish_diagnostics(now)
-        return due.published
-
-    def publish_diagnostics(self, now: int) -> None:
-        """Cumulative wall time by activity (the collection benchmark reads it from bags)."""
-        self.timing["pacer_wait"] = self.pacers.wait_s
-        self.pub_diag.publish(timing_diagnostics(self.timing, self.world.steps, now))
-
-    def publish_camera(self, cam: str, now: int) -> None:
-        """Render one camera and publish its four topics with one stamp."""
-        t0 = time.perf_counter()
-        frame = self.world.render(cam)
-        self.timing["render"] += time.perf_counter() - t0
-        pub_color, pub_depth, pub_info, pub_pose = self.pub_camera[cam]
-        fid = c.optical_frame(cam)
-        pub_color.publish(m.rgb_image(frame.rgb, now, fid))
-        pub_depth.publish(m.depth_image(frame.depth, now, fid))
-        pub_info.publish(m.camera_info(self._k, self.config.image_width,
-                                       self.config.image_height, now, fid))
-        if cam != "table":
-            pub_pose.publish(pose_stamped(frame.pose, now, c.BASE_FRAME))
-
-    def publish_objects(self, now: int) -> None:
-        """Ground-truth object poses as markers (text = object name)."""
-        self.pub_objects.publish(object_markers(self.world.object_poses(), now))
+        return self.out.publish_due(self.steps, self.now_ns, self.pacers.wait_s)
 
     def run(self) -> None:
         """Step as fast as allowed, serving callbacks after each step that published.
@@ -237,6 +205,7 @@ class SimNode(Node):
                     time.sleep(ahead)
 
     def destroy_node(self) -> None:
+        self.arm.destroy()
         self.world.close()
         super().destroy_node()
 

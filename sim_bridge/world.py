@@ -27,6 +27,14 @@ from sim_bridge import quiet_stdout
 from sim_bridge.shapes import create_object_shape
 
 
+class RobotLink(NamedTuple):
+    """A link of the loaded URDF, its parent link, and whether the joint between is fixed."""
+
+    name: str
+    parent: str
+    fixed: bool
+
+
 class SimError(CraftError):
     """The simulator failed or was asked something impossible."""
 
@@ -159,12 +167,17 @@ class SimWorld:
         self.joint_index: dict[str, int] = {}
         self.link_index: dict[str, int] = {}
         self.max_force: dict[str, float] = {}
+        base = c.getBodyInfo(robot)[0].decode()
+        names = [c.getJointInfo(robot, i)[12].decode() for i in range(c.getNumJoints(robot))]
+        self.links: list[RobotLink] = []
         for i in range(c.getNumJoints(robot)):
             info = c.getJointInfo(robot, i)
             jname, lname = info[1].decode(), info[12].decode()
             self.joint_index[jname] = i
             self.link_index[lname] = i
             self.max_force[jname] = float(info[10])
+            parent = base if info[16] < 0 else names[info[16]]
+            self.links.append(RobotLink(lname, parent, info[2] == pb.JOINT_FIXED))
         missing = [j for j in ARM_JOINTS + FINGER_JOINTS if j not in self.joint_index]
         if missing:
             raise SimError(f"panda.urdf lacks joints {missing}")
@@ -265,6 +278,12 @@ class SimWorld:
         """World (= base frame; the robot stands at the origin) pose of a robot link frame."""
         s = self.client.getLinkState(self.robot, self.link_index[link], computeForwardKinematics=1)
         return Pose(tuple(s[4]), tuple(s[5]))
+
+    def link_poses(self, links: list[str]) -> list[Pose]:
+        """World poses of several links (robot base link: the origin), in one query."""
+        states = self.client.getLinkStates(self.robot, [self.link_index[n] for n in links],
+                                           computeForwardKinematics=1)
+        return [Pose(tuple(s[4]), tuple(s[5])) for s in states]
 
     def ee_pose(self) -> Pose:
         """The tool centre point between the fingertips."""
