@@ -7,7 +7,7 @@ import json
 from typing import Any
 
 import numpy as np
-from builtin_interfaces.msg import Time
+from builtin_interfaces.msg import Duration, Time
 from numpy.typing import NDArray
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Header, String
@@ -26,6 +26,11 @@ def msg_class(type_name: str) -> Any:
 def to_time(ns: int) -> Time:
     """builtin_interfaces/Time of nanoseconds."""
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def to_duration(ns: int) -> Duration:
+    """builtin_interfaces/Duration of (non-negative) nanoseconds."""
+    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def from_time(t: Time) -> int:

@@ -1,7 +1,8 @@
 """The arm as the motion nodes see it: joint states in, trajectories and gripper commands out.
 
-Speaks only contract topics, so it drives the sim and a real Panda alike; /sim/pause is used
-when it exists (planning then takes no sim time) and skipped otherwise.
+Speaks only what a ros2_control robot offers (FollowJointTrajectory, joint states), so it
+drives the sim and a real arm alike; /sim/pause is used when it exists (planning then takes no
+sim time) and skipped otherwise.
 """
 
 from __future__ import annotations
@@ -12,7 +13,10 @@ from collections import deque
 from collections.abc import Callable, Iterator
 
 import numpy as np
+from control_msgs.action import FollowJointTrajectory
+from control_msgs.msg import JointTolerance
 from numpy.typing import NDArray
+from rclpy.action import ActionClient
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -20,16 +24,21 @@ from std_srvs.srv import SetBool
 from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 from trajectory_msgs.msg import JointTrajectoryPoint
 
+from craft_ros.errors import CraftError
 from craft_ros.kinematics import Q_MAX, Q_MIN
 from craft_ros.ticks import newest_before
 from craft_ros.trajectory import JointTrajectory
 from msgs_py import contract as c
-from msgs_py.messages import from_time, header, to_time
+from msgs_py.messages import from_time, header, to_duration, to_time
 from nodes.common import LoopNode, NodeTimeoutError, publisher, subscription
 
 FloatArray = NDArray[np.float64]
 LIMIT_SLACK = 0.03  # rad: measured joints this close outside the limits count as at the limit
 PROGRESS_HEARTBEAT_S = 0.5  # wall s; well inside the sim's pacer_warn_s (2 s)
+
+
+class MotionError(CraftError):
+    """The arm did not run a trajectory: its controller rejected or aborted the goal."""
 
 
 def trajectory_msg(traj: JointTrajectory, start_ns: int) -> JointTrajectoryMsg:
@@ -67,7 +76,8 @@ class ArmInterface:
         self.stamp_ns = 0
         self.widths: deque[tuple[int, float]] = deque(maxlen=512)  # (stamp, opening)
         subscription(node, c.JOINT_STATES, self._on_joints)
-        self.pub_traj = publisher(node, c.ARM_TRAJECTORY)
+        self._fjt = ActionClient(node, FollowJointTrajectory, c.FOLLOW_JOINT_TRAJECTORY.name)
+        self.pub_goal = publisher(node, c.ARM_GOAL)
         self.pub_grip = publisher(node, c.GRIPPER_COMMAND)
         self._pause = node.create_client(SetBool, c.SIM_PAUSE.name)
         self.pub_progress = publisher(node, c.MOTION_PROGRESS)
@@ -137,33 +147,43 @@ class ArmInterface:
             if enabled:
                 self.pause(False)
 
-    def send(self, traj: JointTrajectory, barrier: bool = False) -> int:
-        """Send a trajectory starting now (sim time); its start stamp.
+    def execute(self, traj: JointTrajectory, hold: bool = False, tolerance: float = 0.02,
+                goal_time_s: float = 2.0) -> float:
+        """Run a trajectory starting now as a FollowJointTrajectory goal; the final joint error
+        (rad). MotionError if the controller rejects or aborts it (with its error string).
 
-        With barrier (the sim held), a service round trip follows, so the sim has taken the
-        trajectory before it resumes: it starts at the same physics step in every run.
+        Sent while the sim holds, the goal's acceptance is the barrier: it starts at the same
+        physics step in every run, and the sim is resumed here. A sim that holds at the step a
+        goal ends stays held with hold (the lockstep hand-off), else it runs on.
         """
         start = self.node.now_ns()
-        self.pub_traj.publish(trajectory_msg(traj, start))
-        if barrier:
-            self.pause(True)
-        return start
-
-    def wait_done(self, traj: JointTrajectory, start: int, tolerance: float = 0.02,
-                  settle_s: float = 0.05) -> float:
-        """Wait until a trajectory sent at start has run; the final joint error (rad)."""
-        goal = traj.positions[-1]
-        end = start + int((traj.duration + settle_s) * 1e9)
-        deadline = end + int(2.0 * 1e9)
-
-        def done() -> bool:
-            if self.q is None or self.stamp_ns < end:
-                return False
-            return bool(np.max(np.abs(self.q - goal)) < tolerance) or self.stamp_ns > deadline
-
-        self.paced_wait(done, 120.0 + 4 * traj.duration, "trajectory execution")
+        msg = trajectory_msg(traj, start)
+        goal = FollowJointTrajectory.Goal(
+            trajectory=msg, goal_time_tolerance=to_duration(round(goal_time_s * 1e9)),
+            goal_tolerance=[JointTolerance(name=j, position=tolerance, velocity=-1.0)
+                            for j in traj.joint_names])
+        self.node.spin_until(self._fjt.server_is_ready, 30.0, c.FOLLOW_JOINT_TRAJECTORY.name)
+        sent = self._fjt.send_goal_async(goal)
+        self.node.spin_until(sent.done, 30.0, "the arm controller to answer a goal")
+        handle = sent.result()
+        if not handle.accepted:
+            raise MotionError("the arm controller rejected the trajectory")
+        self.pub_goal.publish(msg)  # the record of what the arm was asked to do
+        self.resume()
+        done = handle.get_result_async()
+        try:
+            self.node.spin_until(done.done, 120.0 + 4 * traj.duration, "trajectory execution")
+        except BaseException:
+            handle.cancel_goal_async()
+            raise
+        result = done.result().result
+        if not hold:
+            self.resume()
+        if result.error_code != FollowJointTrajectory.Result.SUCCESSFUL:
+            raise MotionError(f"the arm controller aborted the trajectory "
+                              f"({result.error_code}): {result.error_string}")
         assert self.q is not None
-        return float(np.max(np.abs(self.q - goal)))
+        return float(np.max(np.abs(self.q - traj.positions[-1])))
 
     def gripper(self, width: float, settle_s: float = 0.6) -> float:
         """Command the fingertip opening and wait until the fingers stop; the opening reached.

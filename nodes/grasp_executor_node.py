@@ -79,14 +79,11 @@ class GraspExecutorNode(LoopNode):
                                         width=self.arm.width))
 
     def move_linear(self, target: Pose, checker: CollisionChecker) -> None:
-        """Plan (sim paused) and execute a near-linear TCP motion."""
+        """Plan (sim paused) and execute a near-linear TCP motion; the sim runs on after it."""
         with self.arm.paused(self.config.pause_sim):
             path = plan_cartesian(self.arm.current(), target, checker, self.rng)
             traj = smooth_time_parameterize(path, checker, self.limits)
-            start = self.arm.send(traj, barrier=self.config.pause_sim)
-        err = self.arm.wait_done(traj, start)
-        if err > 0.05:
-            raise CraftError(f"arm stopped {err:.3f} rad short of {target.position}")
+            self.arm.execute(traj)
 
     def grasp(self, req: GraspRequest) -> GraspStatus:
         """g_app -> g, close, lift; the outcome."""

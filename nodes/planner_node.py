@@ -4,7 +4,7 @@ A MotionRequest on /craft/motion/request is planned against the planning scene (
 space, RRTConnect + simplification, to an IK solution or the given joint goal; LINEAR: a
 near-straight Cartesian line), time-parameterised as one profile through its waypoints
 (toppra along a collision-checked spline; ruckig rest-to-rest between corners as the fallback)
-under the Panda's limits at 120 Hz, sent on /arm/joint_trajectory and watched until executed.
+under the Panda's limits at 120 Hz, and executed as a FollowJointTrajectory goal.
 The result, with the reason when planning fails, goes to /craft/motion/status. The sim is
 paused while planning.
 """
@@ -76,8 +76,9 @@ class PlannerConfig:
     linear_margin: float = param(0.003, "collision margin of linear motions (m)", lo=0.0,
                                  live=True)
     pause_sim: bool = param(True, "pause the sim while planning", live=True)
-    settle_s: float = param(0.0, "sim time past a trajectory's end before it counts as done "
-                            "(s; 0: the next motion may start at once)", lo=0.0, live=True)
+    goal_tolerance: float = param(0.02, "joint position tolerance of a motion's end (rad): the "
+                                  "arm controller reports success once within it", lo=0.0,
+                                  live=True)
 
     def __post_init__(self) -> None:
         if not 0 < self.speed <= 1:
@@ -86,8 +87,8 @@ class PlannerConfig:
             raise ConfigError("timeout_s must be > 0 and margins >= 0")
         if self.max_iterations < 1:
             raise ConfigError(f"max_iterations must be >= 1, got {self.max_iterations}")
-        if self.settle_s < 0:
-            raise ConfigError(f"settle_s must be >= 0, got {self.settle_s}")
+        if self.goal_tolerance <= 0:
+            raise ConfigError(f"goal_tolerance must be > 0, got {self.goal_tolerance}")
 
 
 class PlannerNode(LoopNode):
@@ -129,31 +130,30 @@ class PlannerNode(LoopNode):
             self.report(MotionStatus(req.request_id, MotionState.FAILED, str(e)))
             return
         t0 = time.perf_counter()
-        with self.arm.paused(self.config.pause_sim):
-            try:
-                traj = self.plan(req)
-            except CraftError as e:
-                self.report(MotionStatus(req.request_id, MotionState.FAILED, str(e),
-                                         time.perf_counter() - t0))
-                return
-            planning_s = time.perf_counter() - t0
-            # Sent while paused, so it starts exactly where planning stopped the clock.
-            start = self.arm.send(traj, barrier=self.config.pause_sim)
+        pause = self.config.pause_sim
+        if pause:
+            self.arm.pause(True)  # held until the goal is accepted: execute resumes it
+        try:
+            traj = self.plan(req)
+        except CraftError as e:
+            if pause:
+                self.arm.resume()
+            self.report(MotionStatus(req.request_id, MotionState.FAILED, str(e),
+                                     time.perf_counter() - t0))
+            return
+        planning_s = time.perf_counter() - t0
         self.report(MotionStatus(req.request_id, MotionState.ACCEPTED, "", planning_s,
                                  traj.duration))
-        try:
-            err = self.arm.wait_done(traj, start, settle_s=self.config.settle_s)
+        try:  # sent while held: it starts exactly where planning stopped the clock
+            err = self.arm.execute(traj, hold=pause, tolerance=self.config.goal_tolerance)
         except CraftError as e:
+            if pause:
+                self.arm.resume()
             self.report(MotionStatus(req.request_id, MotionState.FAILED, f"execution: {e}",
                                      planning_s, traj.duration))
             return
-        if self.config.pause_sim:
-            self.arm.hand_off()
-        ok = err < 0.05
-        self.report(MotionStatus(
-            req.request_id, MotionState.SUCCEEDED if ok else MotionState.FAILED,
-            "" if ok else f"arm stopped {err:.3f} rad from the goal", planning_s,
-            traj.duration, err))
+        self.report(MotionStatus(req.request_id, MotionState.SUCCEEDED, "", planning_s,
+                                 traj.duration, err))
 
     def checker(self, req: MotionRequest, margin: float) -> CollisionChecker:
         """The collision checker of a request (allowed contacts, held object)."""

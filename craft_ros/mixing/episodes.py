@@ -240,8 +240,9 @@ def load_trajectory(bag: Path, *, images: bool = True, resize: Resize | None = N
     summary = summary if summary is not None else read_summary(bag)
     table_t, wrist_t = c.color_topic("table"), c.color_topic("wrist")
     depth_t, info_t, pose_t = (t.name for t in c.camera_topics("table")[1:])
-    wanted = {c.JOINT_STATES.name, c.EE_POSE.name, c.SIM_OBJECTS.name, c.ARM_TRAJECTORY.name,
-              c.GRIPPER_COMMAND.name, table_t, wrist_t}
+    commanded = {c.ARM_TRAJECTORY.name, c.ARM_GOAL.name}  # the topic, the action's record
+    wanted = {c.JOINT_STATES.name, c.EE_POSE.name, c.SIM_OBJECTS.name, c.GRIPPER_COMMAND.name,
+              table_t, wrist_t} | commanded
     if depth:
         wanted |= {depth_t, info_t, pose_t}
     depth_frames: dict[int, NDArray[np.float32]] = {}
@@ -307,7 +308,7 @@ def load_trajectory(bag: Path, *, images: bool = True, resize: Resize | None = N
                             obj_t.append(_stamp(mk))
                             obj_p.append([pp.x, pp.y, pp.z])
                             break
-                elif topic == c.ARM_TRAJECTORY.name:
+                elif topic in commanded:
                     start = max(_stamp(msg), int(t))
                     try:
                         trajs.append((start, _joint_trajectory(msg)))
