@@ -30,6 +30,7 @@ from msgs_py import contract as c
 from msgs_py import messages as m
 from nodes.arm_controller import ArmController
 from nodes.common import main_for, publisher, subscription
+from nodes.gripper_controller import GripperController
 from nodes.parameters import declare_config
 from nodes.sim_config import SimNodeConfig, sim_time_ns
 from nodes.sim_messages import scene_payload, to_trajectory
@@ -58,6 +59,7 @@ class SimNode(Node):
         self.pub_scene = publisher(self, c.SIM_SCENE)
         self.arm = ArmController(self, lambda: self.now_ns, self.measured_arm,
                                  cfg.reject_invalid_goals)
+        self.gripper = GripperController(self, self.world.command_gripper, self.finger)
         subscription(self, c.ARM_TRAJECTORY, self.on_trajectory)
         subscription(self, c.GRIPPER_COMMAND, self.on_gripper)
         self.pacers = PacerGate(self, cfg)  # back-pressure
@@ -99,7 +101,13 @@ class SimNode(Node):
         self._trajectory_start_ns = start if start > self.now_ns else self.now_ns
 
     def on_gripper(self, msg: Float64) -> None:
+        self.gripper.preempt()
         self.world.command_gripper(float(msg.data))
+
+    def finger(self) -> tuple[float, float]:
+        """Position and velocity of the first finger joint (half the opening)."""
+        j, i = self.world.joints(), len(c.ARM_JOINTS)
+        return float(j.position[i]), float(j.velocity[i])
 
     def measured_arm(self) -> tuple[np.ndarray, np.ndarray]:
         """Measured arm joint positions and velocities."""
@@ -121,6 +129,7 @@ class SimNode(Node):
         self.world.reset(scene)
         self._trajectory = None
         self.arm.preempt()
+        self.gripper.preempt()
         jumped = self.steps > 0
         if jumped:
             self.steps = (self.steps // cfg.physics_hz + 1) * cfg.physics_hz
@@ -153,15 +162,15 @@ class SimNode(Node):
         self.steps += 1
         self.now_ns = sim_time_ns(self.steps, self.config.physics_hz)
         outcome = self.arm.update(self.now_ns)
-        if outcome is not None:
-            if not outcome.succeeded:
-                world.hold_arm(list(self.measured_arm()[0]))  # as the controller holds
-            if self.config.hold_after_goal:
-                self.paused = True
+        if outcome is not None and not outcome.succeeded:
+            world.hold_arm(list(self.measured_arm()[0]))  # as the controller holds
+        ended = self.gripper.update(self.now_ns) or outcome is not None
+        if ended and self.config.hold_after_goal:
+            self.paused = True
         published = self.publish_due()
         busy = self.timing["physics"] + self.timing["render"] - busy0
         self.timing["publish"] += time.perf_counter() - t_all - busy
-        return published or outcome is not None
+        return published or ended
 
     def publish_due(self) -> bool:
         """Publish everything due at the current step; whether anything was."""
@@ -206,6 +215,7 @@ class SimNode(Node):
 
     def destroy_node(self) -> None:
         self.arm.destroy()
+        self.gripper.destroy()
         self.world.close()
         super().destroy_node()
 

@@ -114,14 +114,28 @@ def run_collect(args: argparse.Namespace) -> int:
         write_result(args.out, f"collect_ray_{args.mode}", bench_collect_ray(
             EpisodeKind(args.mode), args.episodes, args.seed, args.workers, args.ray or None))
         return 0
+    from sim_bridge.bench import bench_sim
+
     modes = ["full", "srp"] if args.mode == "both" else [args.mode]
     results = {m: bench_collect(EpisodeKind(m), args.episodes, args.seed) for m in modes}
+    # The bound: the sim alone stepping physics and rendering both cameras at the rates a
+    # collection uses, on this machine in this run.
+    sim = bench_sim(sim_seconds=5.0)
+    bound = sim["realtime_factor_cameras_on"]
+    for r in results.values():
+        rtf = r["mean_episode_sim_s"] / r["mean_episode_wall_s"] if r["episodes"] else 0.0
+        r["real_time_factor"] = round(rtf, 4)
+        r["render_bound_rtf"] = round(bound, 4)
+        r["of_render_bound"] = round(rtf / bound, 4)
     if len(results) == 1:
         write_result(args.out, f"collect_{args.mode}", results[args.mode])
         return 0
     full, srp = results["full"], results["srp"]
     write_result(args.out, "collect_both", {
         "benchmark": "collect_both", "full": full, "srp": srp,
+        "render_bound": {"real_time_factor": round(bound, 4),
+                         "render_ms_per_frame": round(sim["render_ms_per_frame"], 3),
+                         "what": "the sim alone: physics and both cameras at 30 Hz"},
         "srp_to_full_wall_per_episode": srp["wall_per_episode_s"] / full["wall_per_episode_s"],
         "full_to_srp_speedup": full["wall_per_episode_s"] / srp["wall_per_episode_s"],
         "srp_to_full_in_episode_wall": srp["mean_episode_wall_s"] / full["mean_episode_wall_s"],

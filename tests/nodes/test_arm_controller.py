@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from action_msgs.msg import GoalStatus
 from builtin_interfaces.msg import Duration
-from control_msgs.action import FollowJointTrajectory
+from control_msgs.action import FollowJointTrajectory, GripperCommand
+from control_msgs.msg import GripperCommand as GripperCommandMsg
 from control_msgs.msg import JointTolerance
 from rclpy.action import ActionClient
 from std_srvs.srv import SetBool
@@ -161,3 +162,21 @@ def test_reject_invalid_goals_as_jazzy_does(launch, probe_factory):
     handle = arm.send(goal(arm.q(), 0.1, 1.0, names=[*c.ARM_JOINTS[:6], "fr3_joint7"]))
     assert not handle.accepted
     assert arm.run(goal(arm.q(), 0.05, 0.5)).result.error_code == Code.SUCCESSFUL
+
+
+def test_gripper_action_reaches_an_opening_and_the_sim_holds(arm):
+    client = ActionClient(arm.probe.node, GripperCommand, c.GRIPPER_ACTION.name)
+    assert arm.probe.spin_until(client.server_is_ready, timeout=30)
+    future = client.send_goal_async(GripperCommand.Goal(
+        command=GripperCommandMsg(position=0.01, max_effort=20.0)))  # half of a 2 cm opening
+    assert arm.probe.spin_until(future.done, timeout=30)
+    done = future.result().get_result_async()
+    assert arm.probe.spin_until(done.done, timeout=60)
+    result = done.result()
+    assert result.status == GoalStatus.STATUS_SUCCEEDED
+    assert result.result.reached_goal and not result.result.stalled
+    assert result.result.position == pytest.approx(0.01, abs=0.001)
+    arm.probe.spin_for(0.3)
+    width = arm.js[-1].position[7] + arm.js[-1].position[8]
+    assert width == pytest.approx(0.02, abs=0.003)
+    arm.resume()
