@@ -174,7 +174,8 @@ def test_gripper_action_reaches_an_opening_and_the_sim_holds(arm):
     assert arm.probe.spin_until(done.done, timeout=60)
     result = done.result()
     assert result.status == GoalStatus.STATUS_SUCCEEDED
-    assert result.result.reached_goal and not result.result.stalled
+    assert result.result.reached_goal
+    assert not result.result.stalled
     assert result.result.position == pytest.approx(0.01, abs=0.001)
     arm.probe.spin_for(0.3)
     width = arm.js[-1].position[7] + arm.js[-1].position[8]
