@@ -42,11 +42,17 @@ class GoalRejectedError(CraftError):
 
 @dataclass(frozen=True)
 class JointTolerance:
-    """Tolerances of one joint; 0 = not checked (the controller's default), as in
-    control_msgs/JointTolerance (-1, "erased", also means not checked here)."""
+    """Tolerances of one joint, as in control_msgs/JointTolerance: > 0 checked, 0 = the
+    controller's default (not checked, but for a goal's stopped velocity), -1 = "erased"
+    (not checked)."""
 
     position: float = 0.0
     velocity: float = 0.0
+
+    def over(self, default: JointTolerance) -> JointTolerance:
+        """This tolerance given in a goal over the controller's: a 0 keeps the default."""
+        return JointTolerance(self.position or default.position,
+                              self.velocity or default.velocity)
 
     def violated(self, position_error: float, velocity_error: float) -> bool:
         """Whether these errors lie outside the tolerance."""
@@ -168,12 +174,13 @@ class Execution:
         self.joints = joints
         default = JointTolerance(0.0, stopped_velocity_tolerance)
         self.path = [goal.path_tolerance.get(j, JointTolerance()) for j in joints]
-        self.goal = [goal.goal_tolerance.get(j, default) for j in joints]
+        self.goal = [goal.goal_tolerance.get(j, default).over(default) for j in joints]
         self.goal_time_ns = round(goal.goal_time_tolerance_s * 1e9)
 
     def desired(self, now_ns: int) -> tuple[FloatArray, FloatArray]:
         """Desired positions and velocities at now_ns (held at the start before it)."""
-        return self.trajectory.sample(max(0.0, (now_ns - self.start_ns) / 1e9))
+        q, dq = self.trajectory.sample(max(0.0, (now_ns - self.start_ns) / 1e9))
+        return q, (dq if now_ns >= self.start_ns else np.zeros_like(dq))
 
     def check(self, now_ns: int, q: FloatArray, dq: FloatArray) -> Outcome | None:
         """The outcome at now_ns given the measured state, or None while the goal runs."""

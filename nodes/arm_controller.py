@@ -42,8 +42,7 @@ def goal_from_msg(goal: FollowJointTrajectory.Goal) -> TrajectoryGoal:
     points = traj.points
 
     def tolerances(rows: list[Any]) -> dict[str, JointTolerance]:
-        return {t.name: JointTolerance(max(0.0, t.position), max(0.0, t.velocity))
-                for t in rows}
+        return {t.name: JointTolerance(t.position, t.velocity) for t in rows}
 
     return TrajectoryGoal(
         joint_names=tuple(traj.joint_names),
