@@ -8,6 +8,7 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
 from msgs_py.contract import (
+    ACTIONS,
     ARM_JOINTS,
     BASE_FRAME,
     CAMERAS,
@@ -183,14 +184,14 @@ def test_joint_names():
     )
 
 
-def test_contract_markdown_has_one_row_per_topic_and_service():
+def test_contract_markdown_has_one_row_per_topic_service_and_action():
     lines = contract_markdown().splitlines()
     assert lines[0] == "| topic | type | QoS | provided by | meaning |"
     assert lines[1] == "|---|---|---|---|---|"
     rows = lines[2:]
     assert TOPICS
     assert SERVICES
-    assert len(rows) == len(TOPICS) + len(SERVICES)
+    assert len(rows) == len(TOPICS) + len(SERVICES) + len(ACTIONS)
     assert all(r.startswith("| `") and r.endswith(" |") for r in rows)
     for row, topic in zip(rows, TOPICS, strict=False):
         assert row.startswith(f"| `{topic.name}` | `{topic.type}` | "), row
@@ -200,8 +201,12 @@ def test_contract_markdown_has_one_row_per_topic_and_service():
         assert topic.description.replace("|", "\\|") in row
         # Exactly five cells: pipes inside descriptions are escaped.
         assert len(re.split(r"(?<!\\)\|", row)) == 7, row
-    for row, service in zip(rows[len(TOPICS):], SERVICES, strict=True):
+    services = rows[len(TOPICS):len(TOPICS) + len(SERVICES)]
+    for row, service in zip(services, SERVICES, strict=True):
         assert row.startswith(f"| `{service.name}` (service) | `{service.type}` | "), row
         assert service.description in row
+    for row, action in zip(rows[len(TOPICS) + len(SERVICES):], ACTIONS, strict=True):
+        assert row.startswith(f"| `{action.name}` (action) | `{action.type}` | "), row
+        assert action.description in row
     for t in TOPICS:
         assert sum(f"`{t.name}`" in r for r in rows) == 1, t.name
