@@ -63,6 +63,7 @@ from craft_ros.kinematics import (
     Q_MIN,
     V_MAX,
     IKError,
+    IKFailure,
     IKOptions,
     fk,
     solve_ik,
@@ -411,10 +412,14 @@ def plan_cartesian(
     angle_step: float = math.radians(2.0),
     max_joint_step: float = 0.15,
     resolution: float = math.radians(1.0),
+    ik_iterations: int = 60,
+    retry_seeds: int = 16,
 ) -> FloatArray:
     """Joint waypoints (n, 7) moving the TCP on a straight line (slerped orientation) from its
     pose at start to target, one IK per `step` metres (or `angle_step`) seeded with the
-    previous solution (no random restarts, so the arm keeps its branch).
+    previous solution (no random restarts, so the arm keeps its branch). A waypoint that this
+    misses is solved again with `retry_seeds` random restarts and more iterations, keeping only
+    solutions within `max_joint_step` of the previous waypoint (the same branch).
 
     Raises PlanningError: NO_IK (a waypoint is unreachable), CARTESIAN_DISCONTINUITY (a joint
     moves more than `max_joint_step` rad between waypoints: a branch flip or singularity),
@@ -430,7 +435,8 @@ def plan_cartesian(
     n = max(1, math.ceil(max(float(np.linalg.norm(p1 - p0)) / step, angle / angle_step)))
     s = np.linspace(0.0, 1.0, n + 1)
     frames = rotations.quat_to_matrix(rotations.quat_slerp(r0, r1, s))
-    ik_opt = IKOptions(n_seeds=0, max_iterations=60)
+    ik_opt = IKOptions(n_seeds=0, max_iterations=ik_iterations)
+    retry_opt = IKOptions(n_seeds=retry_seeds, max_iterations=max(200, ik_iterations))
     out = [q0]
     q = q0
     for k in range(1, n + 1):
@@ -439,9 +445,18 @@ def plan_cartesian(
         tk[:3, 3] = p0 + s[k] * (p1 - p0)
         try:
             qk = solve_ik(tk, q, rng, ik_opt)
-        except IKError as e:
-            raise PlanningError(PlanningFailure.NO_IK,
-                                f"Cartesian waypoint {k}/{n} at {tk[:3, 3].round(4)}: {e}") from e
+        except IKError as first:
+            if first.reason is IKFailure.OUT_OF_REACH or retry_seeds <= 0:
+                raise PlanningError(PlanningFailure.NO_IK, f"Cartesian waypoint {k}/{n} at "
+                                    f"{tk[:3, 3].round(4)}: {first}") from first
+            prev = q
+            try:
+                qk = solve_ik(tk, q, rng, retry_opt, accept=lambda c: bool(
+                    np.max(np.abs(c - prev)) <= max_joint_step))
+            except IKError as e:
+                raise PlanningError(PlanningFailure.NO_IK,
+                                    f"Cartesian waypoint {k}/{n} at {tk[:3, 3].round(4)}: {e} "
+                                    f"(also with {retry_seeds} restarts)") from e
         jump = float(np.max(np.abs(qk - q)))
         if jump > max_joint_step:
             raise PlanningError(PlanningFailure.CARTESIAN_DISCONTINUITY,

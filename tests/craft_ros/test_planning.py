@@ -441,3 +441,18 @@ def test_smooth_timing_of_degenerate_paths():
     assert infos[0] == TimingInfo(Timing.PIECEWISE, 0, "the path does not move")
     with pytest.raises(PlanningError, match="invalid_request"):
         smooth_time_parameterize(np.zeros((3, 6)), checker)
+
+
+def test_cartesian_waypoint_missed_by_the_seeded_ik_is_retried_on_the_same_branch():
+    checker = CollisionChecker(PlanningScene())
+    target = Pose((0.45, 0.15, 0.25), DOWN)
+    # One iteration per waypoint from the previous solution is too few at 5 cm steps.
+    with pytest.raises(PlanningError, match="no_ik") as info:
+        plan_cartesian(HOME, target, checker, np.random.default_rng(6), step=0.05,
+                       ik_iterations=1, retry_seeds=0)
+    assert info.value.reason is PlanningFailure.NO_IK
+    path = plan_cartesian(HOME, target, checker, np.random.default_rng(6), step=0.05,
+                          ik_iterations=1)
+    pos, _ = kin.pose_error(path[-1], target)
+    assert pos <= 1e-3
+    assert float(np.max(np.abs(np.diff(path, axis=0)))) <= 0.15  # no branch flip
