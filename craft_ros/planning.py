@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from functools import partial
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -403,6 +404,10 @@ def solve_goal(target: Pose, seed: ArrayLike, checker: CollisionChecker,
 
 
 # --- Cartesian segments ---------------------------------------------------------------------
+def _within_step(previous: FloatArray, max_step: float, q: FloatArray) -> bool:
+    return bool(np.max(np.abs(q - previous)) <= max_step)
+
+
 def plan_cartesian(
     start: ArrayLike,
     target: Pose,
@@ -449,10 +454,9 @@ def plan_cartesian(
             if first.reason is IKFailure.OUT_OF_REACH or retry_seeds <= 0:
                 raise PlanningError(PlanningFailure.NO_IK, f"Cartesian waypoint {k}/{n} at "
                                     f"{tk[:3, 3].round(4)}: {first}") from first
-            prev = q
             try:
-                qk = solve_ik(tk, q, rng, retry_opt, accept=lambda c: bool(
-                    np.max(np.abs(c - prev)) <= max_joint_step))
+                qk = solve_ik(tk, q, rng, retry_opt,
+                              accept=partial(_within_step, q, max_joint_step))
             except IKError as e:
                 raise PlanningError(PlanningFailure.NO_IK,
                                     f"Cartesian waypoint {k}/{n} at {tk[:3, 3].round(4)}: {e} "
