@@ -40,12 +40,12 @@ from __future__ import annotations
 
 import itertools
 import math
-from functools import partial
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from enum import StrEnum
+from functools import partial
 from typing import Any
 
 import numpy as np
