@@ -45,6 +45,9 @@ class TaskManagerConfig:
     grasp_cache: str = "bags/grasp_cache"
     max_retries: int = 2  # new grasps for an episode whose motion failed after BEGIN
     settle_s: float = 0.3  # sim time for objects to come to rest after a reset
+    # SRP-only: sim time past settling before the sim holds for detection and sampling (at
+    # least one table camera period, so the detector has a frame of the settled scene)
+    detection_wait_s: float = 0.05
     recorder_timeout_s: float = 30.0
     max_scenes_factor: int = 4  # give up after episodes * this many scenes
     done_seeds: tuple[int, ...] = ()  # seeds with a complete bag already (resume): skipped
@@ -59,6 +62,9 @@ class TaskManagerConfig:
             raise ConfigError("need episodes >= 0, first_seed >= 0 and seed_stride >= 1")
         if self.max_retries < 0:
             raise ConfigError(f"max_retries must be >= 0, got {self.max_retries}")
+        if not 0 < self.detection_wait_s <= 1.0:
+            raise ConfigError(f"detection_wait_s must be in (0, 1] s, got "
+                              f"{self.detection_wait_s}")
         if not 0 < self.reach_tolerance_m < 0.1 or not 0 < self.reach_tolerance_deg < 45:
             raise ConfigError("reach tolerances must be in (0, 0.1) m and (0, 45) deg")
         if self.kind is EpisodeKind.EVAL:

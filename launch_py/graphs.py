@@ -37,6 +37,15 @@ def record_graph(out_dir: str = "bags") -> LaunchDescription:
     ))
 
 
+def collection_sim() -> NodeSpec:
+    """The sim of a collection graph: /clock with the joint states (120 Hz) rather than every
+    physics step, which halves the sim's publications and executor passes; nothing in a
+    collection acts between joint states."""
+    sim = sim_graph().nodes[0]
+    return NodeSpec(sim.module, sim.name, parameter_files=sim.parameter_files,
+                    parameters={"clock_hz": 120}, use_sim_time=False)
+
+
 def collect_full_graph(out_dir: str = "bags", **task: object) -> LaunchDescription:
     """Full-stage collection: sim, recorder, planner, grasp executor, task manager.
 
@@ -44,7 +53,7 @@ def collect_full_graph(out_dir: str = "bags", **task: object) -> LaunchDescripti
     """
     seed = int(task.get("first_seed", 0))  # type: ignore[call-overload]
     return LaunchDescription("collect_full", (
-        *sim_graph().nodes,
+        collection_sim(),
         NodeSpec("nodes.recorder_node", "recorder", parameters={"out_dir": out_dir}),
         NodeSpec("nodes.planner_node", "planner", parameters={"seed": seed}),
         NodeSpec("nodes.grasp_executor_node", "grasp_executor", parameters={"seed": seed}),
@@ -57,7 +66,7 @@ def collect_srp_graph(out_dir: str = "bags", **task: object) -> LaunchDescriptio
     scene), task manager. No node but the sim touches /sim/... ground truth."""
     seed = int(task.get("first_seed", 0))  # type: ignore[call-overload]
     return LaunchDescription("collect_srp", (
-        *sim_graph().nodes,
+        collection_sim(),
         NodeSpec("nodes.recorder_node", "recorder", parameters={"out_dir": out_dir}),
         NodeSpec("nodes.detector_node", "detector"),
         NodeSpec("nodes.approach_sampler_node", "approach_sampler",

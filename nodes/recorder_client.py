@@ -88,6 +88,11 @@ class RecorderClient:
             self.node.spin_until(lambda: self.status.stage is stage, self.timeout_s,
                                  f"the recorder to enter {stage.value}")
 
+    def announce(self, instruction: str) -> None:
+        """Publish the next episode's instruction ahead of it (latched; the bag starts with
+        it): the detector grounds it before anything is recorded."""
+        self.pub_instruction.publish(String(data=instruction))
+
     def begin(self, summary: EpisodeSummary) -> None:
         """Publish the instruction, enter SRP and announce the episode; with record, wait
         until the recorder records it."""

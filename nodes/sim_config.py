@@ -46,7 +46,9 @@ class SimNodeConfig:
         0.1, "nor ahead of a live policy (closed-loop lockstep: one policy period holds the sim "
         "at each of its steps); 0 = don't wait", lo=0.0)
     motion_lead_s: float = param(
-        0.02, "nor ahead of a motion node watching its trajectory; 0 = don't wait", lo=0.0)
+        round(1 / 120, 9), "nor ahead of a motion node watching the sim (settling, the "
+        "gripper, a hand-off): one joint-state period holds the sim at each joint state "
+        "until that node has seen it; 0 = don't wait", lo=0.0)
     detector_lead_s: float = param(
         0.0, "nor ahead of a live detector (one camera period holds the sim at each table "
         "frame until it is reported); 0 = don't wait", lo=0.0)

@@ -36,24 +36,15 @@ class SimTf:
         self.world = world
         self.pub_tf = publisher(node, c.TF)
         self.pub_static = publisher(node, c.TF_STATIC)
-        links = world.links
-        self.moving = [link for link in links if not link.fixed]
-        self.fixed = [link for link in links if link.fixed]
-        self._names = sorted({link.name for link in links} | {link.parent for link in links}
-                             - {links[0].parent})
-
-    def _poses(self) -> dict[str, Pose]:
-        poses = dict(zip(self._names, self.world.link_poses(self._names), strict=True))
-        poses[self.world.links[0].parent] = Pose()
-        return poses
+        self.moving = [link for link in world.links if not link.fixed]
+        self.fixed = [link for link in world.links if link.fixed]
 
     def publish_static(self, stamp_ns: int) -> None:
         """The fixed joints of the URDF and both camera optical frames (latched)."""
-        poses = self._poses()
         transforms = [transform_stamped(FRAME_NAMES.get(link.parent, link.parent),
-                                        FRAME_NAMES.get(link.name, link.name),
-                                        poses[link.parent].inverse() * poses[link.name],
-                                        stamp_ns) for link in self.fixed]
+                                        FRAME_NAMES.get(link.name, link.name), pose, stamp_ns)
+                      for link, pose in zip(self.fixed, self.world.link_transforms(self.fixed),
+                                            strict=True)]
         transforms.append(transform_stamped(c.BASE_FRAME, c.optical_frame("table"),
                                             self.world.camera_pose("table"), stamp_ns))
         transforms.append(transform_stamped(HAND_LINK, c.optical_frame("wrist"),
@@ -62,8 +53,7 @@ class SimTf:
 
     def publish(self, stamp_ns: int) -> None:
         """The moving links, each in its parent link."""
-        poses = self._poses()
         self.pub_tf.publish(TFMessage(transforms=[
-            transform_stamped(link.parent, link.name,
-                              poses[link.parent].inverse() * poses[link.name], stamp_ns)
-            for link in self.moving]))
+            transform_stamped(link.parent, link.name, pose, stamp_ns)
+            for link, pose in zip(self.moving, self.world.link_transforms(self.moving),
+                                  strict=True)]))

@@ -54,7 +54,11 @@ class SrpFlow:
 
     def attempt(self, seed: int, retry: int) -> tuple[str, str]:
         """One try at a scene: "" if it was recorded, else why not ("data missing: ..." when
-        it should be tried again); and its target."""
+        it should be tried again); and its target.
+
+        The approach pose is sampled before the episode begins, with the sim held from the
+        first table frames of the settled scene: a scene without a feasible approach leaves
+        no recorded attempt, and sampling adds no idle frames to the bag."""
         cfg, side, recorder = self.cfg, self.side, self.side.recorder
         reset = side.sim.reset(seed, cfg.split)
         settled = reset.settled_ns(cfg.settle_s)
@@ -63,17 +67,21 @@ class SrpFlow:
                                  instruction_for(target, stream_rng(seed, cfg.split,
                                                                     INSTRUCTION_STREAM)),
                                  info={"approach": "sampled"})
-        recorder.begin(summary)  # publishes the instruction the detector needs
-        side.sim.wait_settled(settled)
+        recorder.announce(summary.instruction)
+        hold_ns = settled + round(cfg.detection_wait_s * 1e9)
+        side.sim.wait_settled(hold_ns, hold=True)
+        side.arm.hand_off(hold_ns)  # the same step in every run
         timings = Timings()
         t0 = time.perf_counter()
         result = self.approaches.sample(settled, seed)
         timings.planning_s += time.perf_counter() - t0
         if not result.ok or result.pose is None:
-            self.counts.discarded += 1
-            recorder.end(summary, None, None, discarded=result.reason)
-            side.node.get_logger().warning(f"{summary.episode_id}: {result.reason}; discarded")
-            return result.reason or "no approach pose", target
+            self.counts.no_grasp += 1
+            side.arm.resume()
+            why = result.reason or "no approach pose"
+            side.node.get_logger().warning(f"seed {seed}: {why}; scene skipped")
+            return why, target
+        recorder.begin(summary)
         pose = result.pose
         try:
             for move in srp_approach_moves(cfg.approach, pose, result.q):

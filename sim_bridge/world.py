@@ -279,11 +279,21 @@ class SimWorld:
         s = self.client.getLinkState(self.robot, self.link_index[link], computeForwardKinematics=1)
         return Pose(tuple(s[4]), tuple(s[5]))
 
-    def link_poses(self, links: list[str]) -> list[Pose]:
-        """World poses of several links (robot base link: the origin), in one query."""
-        states = self.client.getLinkStates(self.robot, [self.link_index[n] for n in links],
-                                           computeForwardKinematics=1)
-        return [Pose(tuple(s[4]), tuple(s[5])) for s in states]
+    def link_transforms(self, links: list[RobotLink]) -> list[Pose]:
+        """Each link's pose in its parent link (one forward-kinematics query for all)."""
+        c, index = self.client, self.link_index
+        wanted = sorted({index[link.name] for link in links}
+                        | {index[link.parent] for link in links if link.parent in index})
+        states = c.getLinkStates(self.robot, wanted, computeForwardKinematics=1)
+        world = {i: (s[4], s[5]) for i, s in zip(wanted, states, strict=True)}
+        origin = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+        out = []
+        for link in links:
+            parent = world.get(index.get(link.parent, -1), origin)
+            inv_p, inv_o = c.invertTransform(*parent)
+            p, o = c.multiplyTransforms(inv_p, inv_o, *world[index[link.name]])
+            out.append(Pose(tuple(p), tuple(o)))
+        return out
 
     def ee_pose(self) -> Pose:
         """The tool centre point between the fingertips."""

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from craft_ros.bags.layout import read_sidecar
+from craft_ros.bags.layout import list_bags, read_sidecar
 from craft_ros.bags.reader import verify_bag
 from craft_ros.mixing.stillness import StillStats, bag_still_stats
 from craft_ros.types import Stage
@@ -121,3 +121,18 @@ def test_a_collection_that_runs_out_of_scenes_says_why_with_counts(tmp_path):
         "no feasible grasp of pink_capsule, most labels not top-down": 4}
     assert summary["skipped"]["seeds"] == [0, 1, 2, 3]
     assert summary["skipped"]["by_target"] == {"pink_capsule": 4}
+
+
+def test_srp_scenes_without_a_feasible_approach_leave_no_recorded_attempt(tmp_path):
+    # The sampler finds no top-down capsule label: each scene is skipped before it begins.
+    out = tmp_path / "srp_capsule"
+    result = subprocess.run(
+        [*CRAFT, "collect", "--mode", "srp", "--out", str(out), "--episodes", "1",
+         "--objects", "pink_capsule", "--grasps", "top_down", "--max-restarts", "0"],
+        capture_output=True, text=True, timeout=400)
+    assert result.returncode == 1, result.stderr[-3000:]
+    assert "the scene budget ran out: 0 of 1 episodes, 4 scenes skipped" in result.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["totals"]["skipped_scenes"] == 4
+    assert summary["skipped"]["by_target"] == {"pink_capsule": 4}
+    assert list_bags(out) == []  # no bag, not even a discarded one
