@@ -77,6 +77,23 @@ def publish_message(pub: Any, message: Message) -> None:
     pub.publish(String(data=message.to_json()))
 
 
+EXECUTOR_ENV = "CRAFT_EXECUTOR"  # "wait_set": rclpy's SingleThreadedExecutor everywhere
+
+
+def make_executor() -> Any:
+    """The executor of a node that drives its own loop (the sim, the task side, the motion
+    nodes): rclpy's EventsExecutor, which takes each message as an event instead of rebuilding
+    a wait set per spin. On 2 cores it cut a full-stage episode from 21.0 to 14.9 s of wall
+    and an SRP-only one from 10.3 to 7.4 s (`craft bench collect`). Nodes that only react
+    (recorder, detector) keep the SingleThreadedExecutor: the recorder's sim-time timer and
+    latched status did not survive the EventsExecutor of rclpy 7.1.6."""
+    if os.environ.get(EXECUTOR_ENV) == "wait_set":
+        return SingleThreadedExecutor()
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor()
+
+
 class LoopNode(Node):
     """A node that drives its own loop (sequenced work with blocking waits on sim time).
 
@@ -85,7 +102,7 @@ class LoopNode(Node):
 
     def __init__(self, name: str) -> None:
         super().__init__(name)
-        self.executor_ = SingleThreadedExecutor()
+        self.executor_ = make_executor()
         self.executor_.add_node(self)
         # Checked before every test of a wait's condition; one raises to stop every wait
         # (a recorder that failed mid-episode, say: see nodes/recorder_client.py).

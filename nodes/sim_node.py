@@ -15,7 +15,6 @@ import time
 
 import numpy as np
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import Float64, String
 from std_srvs.srv import SetBool, Trigger
@@ -29,7 +28,7 @@ from craft_ros.types import Split
 from msgs_py import contract as c
 from msgs_py import messages as m
 from nodes.arm_controller import ArmController
-from nodes.common import main_for, publisher, subscription
+from nodes.common import main_for, make_executor, publisher, subscription
 from nodes.gripper_controller import GripperController
 from nodes.parameters import declare_config
 from nodes.sim_config import SimNodeConfig, sim_time_ns
@@ -182,7 +181,7 @@ class SimNode(Node):
         Nothing in the graph can answer a step it has not been told of, so the steps between
         publications skip the executor (its wait-set rebuild costs as much as the physics).
         """
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(self)
         rtf = self.config.real_time_factor
         wall0, sim0 = time.monotonic(), self.now_ns
