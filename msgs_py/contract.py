@@ -179,9 +179,13 @@ TF = Topic("/tf", "tf2_msgs/msg/TFMessage", SENSOR_QOS, Provider.ROBOT,
 TF_STATIC = Topic("/tf_static", "tf2_msgs/msg/TFMessage", LATCHED_QOS, Provider.ROBOT,
                   f"fixed frames: the hand, {EE_FRAME}, both camera optical frames "
                   f"(extrinsics), latched")
+GRIPPER_GOAL = Topic("/gripper/goal_width", "std_msgs/msg/Float64", COMMAND_QOS, Provider.CRAFT,
+                     "record of each gripper goal accepted: the fingertip opening (m) asked "
+                     "for, at the time it was")
 ARM_GOAL = Topic("/arm/goal_trajectory", "trajectory_msgs/msg/JointTrajectory", COMMAND_QOS,
-                 Provider.CRAFT, "record of each FollowJointTrajectory goal the arm accepted, "
-                 "stamped with its start (rosbag2 cannot record actions in Jazzy)")
+                 Provider.CRAFT, "record of each FollowJointTrajectory goal the arm accepted "
+                 "(rosbag2 cannot record actions in Jazzy); stamp 0: it started when accepted, "
+                 "at its bag time")
 
 
 MOTION_REQUEST = Topic("/craft/motion/request", "std_msgs/msg/String", EVENT_QOS,
@@ -226,6 +230,7 @@ TOPICS: tuple[Topic, ...] = (
     ARM_TRAJECTORY,
     ARM_GOAL,
     GRIPPER_COMMAND,
+    GRIPPER_GOAL,
     INSTRUCTION,
     STAGE,
     EPISODE,

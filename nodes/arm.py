@@ -1,4 +1,4 @@
-"""The arm as the motion nodes see it: joint states in, trajectories and gripper commands out.
+"""The arm as the motion nodes see it: joint states in, trajectory and gripper goals out.
 
 Speaks only what a ros2_control robot offers (FollowJointTrajectory, joint states), so it
 drives the sim and a real arm alike; /sim/pause is used when it exists (planning then takes no
@@ -13,7 +13,8 @@ from collections import deque
 from collections.abc import Callable, Iterator
 
 import numpy as np
-from control_msgs.action import FollowJointTrajectory
+from control_msgs.action import FollowJointTrajectory, GripperCommand
+from control_msgs.msg import GripperCommand as GripperCommandMsg
 from control_msgs.msg import JointTolerance
 from numpy.typing import NDArray
 from rclpy.action import ActionClient
@@ -33,6 +34,7 @@ from msgs_py.messages import from_time, header, to_duration, to_time
 from nodes.common import LoopNode, NodeTimeoutError, publisher, subscription
 
 FloatArray = NDArray[np.float64]
+GRIPPER_EFFORT_N = 40.0  # the sim's finger force; a real gripper takes it as max_effort
 LIMIT_SLACK = 0.03  # rad: measured joints this close outside the limits count as at the limit
 PROGRESS_HEARTBEAT_S = 0.5  # wall s; well inside the sim's pacer_warn_s (2 s)
 
@@ -78,7 +80,8 @@ class ArmInterface:
         subscription(node, c.JOINT_STATES, self._on_joints)
         self._fjt = ActionClient(node, FollowJointTrajectory, c.FOLLOW_JOINT_TRAJECTORY.name)
         self.pub_goal = publisher(node, c.ARM_GOAL)
-        self.pub_grip = publisher(node, c.GRIPPER_COMMAND)
+        self._grip = ActionClient(node, GripperCommand, c.GRIPPER_ACTION.name)
+        self.pub_grip_goal = publisher(node, c.GRIPPER_GOAL)
         self._pause = node.create_client(SetBool, c.SIM_PAUSE.name)
         self.pub_progress = publisher(node, c.MOTION_PROGRESS)
         self._can_pause: bool | None = None
@@ -149,15 +152,15 @@ class ArmInterface:
 
     def execute(self, traj: JointTrajectory, hold: bool = False, tolerance: float = 0.02,
                 goal_time_s: float = 2.0) -> float:
-        """Run a trajectory starting now as a FollowJointTrajectory goal; the final joint error
-        (rad). MotionError if the controller rejects or aborts it (with its error string).
+        """Run a trajectory as a FollowJointTrajectory goal that starts when accepted (stamp 0:
+        a node's clock may lag the controller's, and a stamped goal would start in the past);
+        the final joint error (rad). MotionError if the controller rejects or aborts it.
 
         Sent while the sim holds, the goal's acceptance is the barrier: it starts at the same
         physics step in every run, and the sim is resumed here. A sim that holds at the step a
         goal ends stays held with hold (the lockstep hand-off), else it runs on.
         """
-        start = self.node.now_ns()
-        msg = trajectory_msg(traj, start)
+        msg = trajectory_msg(traj, 0)  # stamp 0: "start now", when the controller accepts it
         goal = FollowJointTrajectory.Goal(
             trajectory=msg, goal_time_tolerance=to_duration(round(goal_time_s * 1e9)),
             goal_tolerance=[JointTolerance(name=j, position=tolerance, velocity=-1.0)
@@ -186,23 +189,40 @@ class ArmInterface:
         return float(np.max(np.abs(self.q - traj.positions[-1])))
 
     def gripper(self, width: float, settle_s: float = 0.6) -> float:
-        """Command the fingertip opening and wait until the fingers stop; the opening reached.
+        """Command the fingertip opening through the gripper action (half the width, as
+        franka_gripper takes it) and let settle_s of sim time pass from the command; the
+        opening reached.
 
-        Sent while the sim holds, with a service round trip behind it, so the command takes
-        effect at the same physics step in every run.
+        Sent while the sim holds, the goal's acceptance is the barrier: the command takes
+        effect at the same physics step in every run, and so does the end of the wait.
         """
         self.pause(True)
-        self.pub_grip.publish(Float64(data=float(width)))
-        self.pause(True)  # barrier: the sim has served our queue up to here
-        self.pause(False)
-        self.wait_sim(settle_s)
+        start = self.node.now_ns()
+        goal = GripperCommand.Goal(command=GripperCommandMsg(position=float(width) / 2,
+                                                             max_effort=GRIPPER_EFFORT_N))
+        self.node.spin_until(self._grip.server_is_ready, 30.0, c.GRIPPER_ACTION.name)
+        sent = self._grip.send_goal_async(goal)
+        self.node.spin_until(sent.done, 30.0, "the gripper to answer a goal")
+        handle = sent.result()
+        if not handle.accepted:
+            raise MotionError(f"the gripper rejected a goal of {width:.3f} m")
+        self.pub_grip_goal.publish(Float64(data=float(width)))  # the record of the command
+        self.resume()
+        done = handle.get_result_async()
+        self.node.spin_until(done.done, 60.0 + 10 * settle_s, "the gripper goal")
+        self.resume()  # a sim that holds at a goal's end
+        self.wait_sim_until(start + int(settle_s * 1e9))
         return self.width
 
     def wait_sim(self, seconds: float) -> None:
         """Let `seconds` of sim time pass, ending at the same physics step in every run."""
-        end = self.node.now_ns() + int(seconds * 1e9)
-        self.paced_wait(lambda: self.stamp_ns >= end, 60.0 + 10 * seconds,
-                        f"{seconds} s of sim time")
+        self.wait_sim_until(self.node.now_ns() + int(seconds * 1e9))
+
+    def wait_sim_until(self, end_ns: int) -> None:
+        """Wait (pacing the sim) until a joint state at or after end_ns has arrived."""
+        seconds = max(0.0, (end_ns - self.stamp_ns) / 1e9)
+        self.paced_wait(lambda: self.stamp_ns >= end_ns, 60.0 + 10 * seconds,
+                        f"sim time {end_ns / 1e9:.3f} s")
 
     def paced_wait(self, done: Callable[[], bool], timeout_s: float, what: str,
                    hold: bool = False) -> None:

@@ -3,7 +3,8 @@ command.position = half the fingertip opening (one finger's joint), stepped by t
 
 A goal ends at the physics step the fingers reach the position (within goal_tolerance) or stop
 short of it against an object (stalled: still for stall_s); both succeed, with reached_goal
-and stalled saying which. A new goal preempts the running one (aborted).
+and stalled saying which. Fingers still moving after timeout_s abort it, and a new goal
+preempts the running one (aborted).
 """
 
 from __future__ import annotations
@@ -23,20 +24,24 @@ from msgs_py import contract as c
 class _Goal:
     handle: ServerGoalHandle
     position: float  # one finger's joint position (m)
+    start_ns: int
     still_since_ns: int = -1
 
 
 class GripperController:
     """GripperCommand for the two fingers; `update` after each physics step."""
 
-    def __init__(self, node: Node, command: Callable[[float], None],
+    def __init__(self, node: Node, now_ns: Callable[[], int], command: Callable[[float], None],
                  finger: Callable[[], tuple[float, float]], goal_tolerance: float = 0.001,
-                 stall_velocity: float = 0.001, stall_s: float = 0.1) -> None:
+                 stall_velocity: float = 0.001, stall_s: float = 0.1,
+                 timeout_s: float = 2.0) -> None:
         self.command = command  # fingertip opening (m)
         self.finger = finger  # (position, velocity) of one finger joint
         self.goal_tolerance = goal_tolerance
         self.stall_velocity = stall_velocity
         self.stall_ns = round(stall_s * 1e9)
+        self.timeout_ns = round(timeout_s * 1e9)
+        self.now_ns = now_ns
         self.active: _Goal | None = None
         self._results: dict[bytes, tuple[str, GripperCommand.Result]] = {}
         self.server = ActionServer(
@@ -50,7 +55,7 @@ class GripperController:
         position = min(max(float(handle.request.command.position), 0.0),
                        c.GRIPPER_OPEN_WIDTH / 2)
         self.command(2 * position)
-        self.active = _Goal(handle, position)
+        self.active = _Goal(handle, position, self.now_ns())
 
     def preempt(self) -> None:
         """Abort the running goal, if any."""
@@ -86,6 +91,8 @@ class GripperController:
             how = "cancel"
         elif reached or stalled:
             how = "succeed"
+        elif now_ns - goal.start_ns > self.timeout_ns:
+            how = "abort"  # still moving: neither there nor stopped against something
         else:
             return False
         self.active = None

@@ -58,7 +58,8 @@ class SimNode(Node):
         self.pub_scene = publisher(self, c.SIM_SCENE)
         self.arm = ArmController(self, lambda: self.now_ns, self.measured_arm,
                                  cfg.reject_invalid_goals)
-        self.gripper = GripperController(self, self.world.command_gripper, self.finger)
+        self.gripper = GripperController(self, lambda: self.now_ns, self.world.command_gripper,
+                                         self.finger)
         subscription(self, c.ARM_TRAJECTORY, self.on_trajectory)
         subscription(self, c.GRIPPER_COMMAND, self.on_gripper)
         self.pacers = PacerGate(self, cfg)  # back-pressure

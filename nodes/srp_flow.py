@@ -26,7 +26,9 @@ from craft_ros.task import (
     stream_rng,
 )
 from craft_ros.types import EpisodeKind
+from msgs_py import contract as c
 from nodes.approach_client import ApproachClient
+from nodes.common import subscription
 from nodes.poses import LatestPose
 from nodes.task_side import TaskSide
 
@@ -39,6 +41,11 @@ class SrpFlow:
         self.side, self.cfg = side, cfg
         self.approaches, self.ee, self.ids, self.counts = approaches, ee, ids, counts
         self.skips = skips
+        self.detector_up = False  # a report seen: its camera subscriptions have matched
+        subscription(side.node, c.DETECTION, self._on_detection)
+
+    def _on_detection(self, _: object) -> None:
+        self.detector_up = True
 
     def run_scene(self, seed: int) -> bool:
         """One episode; True once it is recorded. An attempt recorded with data missing
@@ -68,6 +75,8 @@ class SrpFlow:
                                                                     INSTRUCTION_STREAM)),
                                  info={"approach": "sampled"})
         recorder.announce(summary.instruction)
+        if not self.detector_up:  # the sim is about to hold: the detector must see its frames
+            side.node.spin_until(lambda: self.detector_up, 60.0, "the detector's first report")
         hold_ns = settled + round(cfg.detection_wait_s * 1e9)
         side.sim.wait_settled(hold_ns, hold=True)
         side.arm.hand_off(hold_ns)  # the same step in every run

@@ -241,8 +241,9 @@ def load_trajectory(bag: Path, *, images: bool = True, resize: Resize | None = N
     table_t, wrist_t = c.color_topic("table"), c.color_topic("wrist")
     depth_t, info_t, pose_t = (t.name for t in c.camera_topics("table")[1:])
     commanded = {c.ARM_TRAJECTORY.name, c.ARM_GOAL.name}  # the topic, the action's record
-    wanted = {c.JOINT_STATES.name, c.EE_POSE.name, c.SIM_OBJECTS.name, c.GRIPPER_COMMAND.name,
-              table_t, wrist_t} | commanded
+    gripped = {c.GRIPPER_COMMAND.name, c.GRIPPER_GOAL.name}
+    wanted = {c.JOINT_STATES.name, c.EE_POSE.name, c.SIM_OBJECTS.name, table_t,
+              wrist_t} | commanded | gripped
     if depth:
         wanted |= {depth_t, info_t, pose_t}
     depth_frames: dict[int, NDArray[np.float32]] = {}
@@ -314,7 +315,7 @@ def load_trajectory(bag: Path, *, images: bool = True, resize: Resize | None = N
                         trajs.append((start, _joint_trajectory(msg)))
                     except TrajectoryError:
                         continue  # the sim rejected it too
-                elif topic == c.GRIPPER_COMMAND.name:
+                elif topic in gripped:
                     grip.append((int(t), float(msg.data)))
     except EpisodeLoadError:
         raise
