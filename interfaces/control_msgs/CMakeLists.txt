@@ -1,14 +1,8 @@
 cmake_minimum_required(VERSION 3.16)
 project(control_msgs)
-find_package(ament_cmake REQUIRED)
-find_package(rosidl_default_generators REQUIRED)
-set(deps action_msgs builtin_interfaces geometry_msgs sensor_msgs std_msgs trajectory_msgs
-  unique_identifier_msgs service_msgs)
-foreach(dep ${deps})
-  find_package(${dep} REQUIRED)
-endforeach()
-include(${CMAKE_CURRENT_SOURCE_DIR}/../cmake/wheel_fixes.cmake)
-craft_fix_wheel_includes(${deps})
+include(${CMAKE_CURRENT_SOURCE_DIR}/../cmake/craft_interfaces.cmake)
+craft_find_dependencies(action_msgs builtin_interfaces geometry_msgs sensor_msgs std_msgs
+  trajectory_msgs unique_identifier_msgs service_msgs)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/GripperCommand.msg"
   "msg/JointComponentTolerance.msg"
@@ -17,7 +11,6 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "action/FollowJointTrajectory.action"
   "action/GripperCommand.action"
   "action/ParallelGripperCommand.action"
-  DEPENDENCIES action_msgs builtin_interfaces sensor_msgs std_msgs trajectory_msgs
-  )
+  DEPENDENCIES action_msgs builtin_interfaces sensor_msgs std_msgs trajectory_msgs)
 ament_export_dependencies(rosidl_default_runtime)
 ament_package()

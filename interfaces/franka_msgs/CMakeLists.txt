@@ -1,13 +1,8 @@
 cmake_minimum_required(VERSION 3.16)
 project(franka_msgs)
-find_package(ament_cmake REQUIRED)
-find_package(rosidl_default_generators REQUIRED)
-set(deps action_msgs builtin_interfaces std_msgs unique_identifier_msgs service_msgs)
-foreach(dep ${deps})
-  find_package(${dep} REQUIRED)
-endforeach()
-include(${CMAKE_CURRENT_SOURCE_DIR}/../cmake/wheel_fixes.cmake)
-craft_fix_wheel_includes(${deps})
+include(${CMAKE_CURRENT_SOURCE_DIR}/../cmake/craft_interfaces.cmake)
+craft_find_dependencies(action_msgs builtin_interfaces std_msgs unique_identifier_msgs
+  service_msgs)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/GraspEpsilon.msg"
   "action/Grasp.action"
