@@ -95,18 +95,22 @@ def evaluate(config: EvalConfig, echo: TextIO | None = None) -> dict[str, Any]:
         exits, t0, extra = evaluate_on_ray(config, kind, rate, echo, prefix)
     else:
         launchers = []
+        # One resume rule for every backend: a seed with a result in any worker's file (a
+        # local worker's, or a Ray worker's) is done, and is not run again.
+        done = {r["seed"] for r in read_results(results_dir)}
         for w in range(n_workers):
             results = results_dir / f"worker{w}.jsonl"
-            done = len(read_results_file(results))  # a worker's trials run in seed order
             if results.exists() and not results.read_bytes().endswith(b"\n"):
                 with open(results, "a") as f:  # a torn last line stays a line of its own
                     f.write("\n")
-            left = len(range(w, config.trials, n_workers)) - done
-            if left <= 0:
+            first = EVAL_SEED_OFFSET + config.seed + w
+            stream = range(first, first + config.trials * n_workers, n_workers)
+            mine = len(range(w, config.trials, n_workers))
+            finished = tuple(s for s in stream[:mine] if s in done)
+            if len(finished) >= mine:
                 continue
-            desc = eval_worker_graph(config, kind, rate, results, left,
-                                     EVAL_SEED_OFFSET + config.seed + w + done * n_workers,
-                                     n_workers, prefix)
+            desc = eval_worker_graph(config, kind, rate, results, mine, first, n_workers,
+                                     prefix, done_seeds=finished)
             launchers.append(Launcher(desc, log_dir=out / "logs" / f"worker{w}"))
         print(f"evaluating {config.checkpoint} ({kind} policy, {rate:g} Hz) on {config.trials} "
               f"{config.split.value} trials (init {config.init}) with {n_workers} worker(s)"
@@ -162,11 +166,13 @@ def _check_resume(config: EvalConfig, request: dict[str, Any]) -> int:
 
 def eval_worker_graph(config: EvalConfig, kind: str, rate: float, results: Path,
                       trials: int = 0, first_seed: int = 0, stride: int = 1, prefix: str = "",
-                      queue: bool = False) -> LaunchDescription:
-    """A worker's graph: `trials` trials from seeds first_seed, + stride, ... into the results
-    file; with queue (a Ray worker), every trial seed from /craft/seed_queue instead."""
+                      queue: bool = False, done_seeds: tuple[int, ...] = ()) -> LaunchDescription:
+    """A worker's graph: `trials` trials from seeds first_seed, + stride, ... (less done_seeds)
+    into the results file; with queue (a Ray worker), every trial seed from /craft/seed_queue
+    instead."""
     evaluator: dict[str, Any] = {
         "trials": trials, "first_seed": first_seed, "seed_stride": stride,
+        "done_seeds": list(done_seeds),
         "split": config.split.value, "init": config.init,
         "max_trial_s": config.max_trial_s, "policy": str(config.checkpoint),
         "record": config.bags, "results": str(results.resolve()), "seed_queue": queue}

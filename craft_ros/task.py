@@ -100,6 +100,13 @@ class EvaluatorConfig:
     instruction_subscribers: int = 1
     results: str = ""  # JSON-lines file: one line per trial, appended and fsynced
     seed_queue: bool = False  # trial seeds from /craft/seed_queue (a Ray worker) instead
+    done_seeds: tuple[int, ...] = ()  # seeds of the stream with a result already (resume)
+
+    def seeds(self) -> list[int]:
+        """This evaluator's trial seeds: its stream, less those done already."""
+        done = set(self.done_seeds)
+        stream = (self.first_seed + i * self.seed_stride for i in range(self.trials))
+        return [s for s in stream if s not in done]
 
     def __post_init__(self) -> None:
         if self.trials < 0 or self.first_seed < 0 or self.seed_stride < 1:

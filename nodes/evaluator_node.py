@@ -49,8 +49,7 @@ class EvaluatorNode(LoopNode):
         self.spin_until(connected, 60.0, "the policy graph to connect")
         self.side.recorder.wait_hearing_sim()
         self.side.recorder.set_stage(Stage.IDLE)
-        seeds = (SeedQueueClient(self).seeds() if cfg.seed_queue  # a Ray worker
-                 else (cfg.first_seed + i * cfg.seed_stride for i in range(cfg.trials)))
+        seeds = SeedQueueClient(self).seeds() if cfg.seed_queue else cfg.seeds()  # queue: Ray
         for seed in seeds:
             if not self.context.ok():
                 return

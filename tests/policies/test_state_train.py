@@ -166,3 +166,31 @@ def test_an_interrupted_evaluation_resumes_the_missing_trials_only(
         for k in facts:
             row["info"].pop(k)
     assert rerun == first
+
+
+def test_an_evaluation_interrupted_on_ray_resumes_locally_without_rerunning_a_trial(
+        mix: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A Ray worker's results file counts like a local one's: the resumed local pool runs only
+    the seeds without a result (each trial reported once)."""
+    code, _, err = craft_inprocess(capsys, "train", mix, "--out", tmp_path / "run",
+                                   "--policy", "state", "--steps", 20)
+    assert code == 0, err
+    out = tmp_path / "eval"
+    args = ["eval", tmp_path / "run", "--split", "test", "--trials", 2, "--workers", 1,
+            "--max-trial-s", 1.5, "--no-bags", "--out", out]
+    code, _, err = craft_inprocess(capsys, *args)
+    assert code == 0, err
+    local = out / "results" / "worker0.jsonl"
+    lines = local.read_text().splitlines()
+    seeds = sorted(json.loads(line)["seed"] for line in lines)
+    # As if a Ray worker had run the first trial and the cluster went away before the second.
+    (out / "results" / "worker-0@head.jsonl").write_text(lines[0] + "\n")
+    local.unlink()
+    (out / "eval_report.json").unlink()
+    code, _, err = craft_inprocess(capsys, *args, "--resume")
+    assert code == 0, err
+    assert "1 done already" in err
+    report = json.loads((out / "eval_report.json").read_text())
+    assert sorted(t["seed"] for t in report["trials"]) == seeds
+    assert report["overall"]["trials"] == 2
+    assert len(local.read_text().splitlines()) == 1  # only the missing trial ran
