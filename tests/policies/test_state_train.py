@@ -7,6 +7,7 @@ import json
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -119,9 +120,10 @@ def test_runtime_and_cli(mix: Path, tmp_path: Path, capsys: pytest.CaptureFixtur
         load_state_policy(tmp_path / "junk.pt")
 
 
-def test_an_interrupted_evaluation_resumes_the_missing_trials_only(
-        mix: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """`craft eval --resume` reruns exactly the scenes without a result, through the graph."""
+def trained_and_evaluated(mix: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                          ) -> tuple[Path, list[Any]]:
+    """A state policy trained briefly on the mixture and evaluated on 2 trials; the
+    evaluation's directory and its arguments."""
     code, _, err = craft_inprocess(capsys, "train", mix, "--out", tmp_path / "run",
                                    "--policy", "state", "--steps", 20)
     assert code == 0, err
@@ -130,6 +132,13 @@ def test_an_interrupted_evaluation_resumes_the_missing_trials_only(
             "--max-trial-s", 1.5, "--no-bags", "--out", out]
     code, _, err = craft_inprocess(capsys, *args)
     assert code == 0, err
+    return out, args
+
+
+def test_an_interrupted_evaluation_resumes_the_missing_trials_only(
+        mix: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`craft eval --resume` reruns exactly the scenes without a result, through the graph."""
+    out, args = trained_and_evaluated(mix, tmp_path, capsys)
     results = out / "results" / "worker0.jsonl"
     lines = results.read_text().splitlines()
     seeds = [json.loads(line)["seed"] for line in lines]
@@ -172,14 +181,7 @@ def test_an_evaluation_interrupted_on_ray_resumes_locally_without_rerunning_a_tr
         mix: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """A Ray worker's results file counts like a local one's: the resumed local pool runs only
     the seeds without a result (each trial reported once)."""
-    code, _, err = craft_inprocess(capsys, "train", mix, "--out", tmp_path / "run",
-                                   "--policy", "state", "--steps", 20)
-    assert code == 0, err
-    out = tmp_path / "eval"
-    args = ["eval", tmp_path / "run", "--split", "test", "--trials", 2, "--workers", 1,
-            "--max-trial-s", 1.5, "--no-bags", "--out", out]
-    code, _, err = craft_inprocess(capsys, *args)
-    assert code == 0, err
+    out, args = trained_and_evaluated(mix, tmp_path, capsys)
     local = out / "results" / "worker0.jsonl"
     lines = local.read_text().splitlines()
     seeds = sorted(json.loads(line)["seed"] for line in lines)
