@@ -7,7 +7,7 @@ Inputs are what a real robot offers, never ground truth. Two kinds of checkpoint
   rate) it predicts a chunk of future TCP poses; chunks are temporally ensembled
   (craft_ros.ensemble) and the next `horizon` ensembled poses are commanded as one joint
   trajectory (IK from the current joints). A gripper change holds the arm until the fingers
-  settle, as the training data does. The control math is craft_ros.chunk_control.
+  settle, as the training data does. The controllers are craft_ros.policy_control.
 - vision: both cameras' RGB, joints and TCP pose; commands the pose at the end of the chunk.
 It acts only while an episode runs (/craft/episode begin .. end).
 
@@ -36,14 +36,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 
-from craft_ros.chunk_control import chunk_pose, state_command
 from craft_ros.codec import CodecError
-from craft_ros.ensemble import GripperWait, TemporalEnsembler
 from craft_ros.episode import EpisodeEvent, EpisodeMessage
 from craft_ros.errors import ConfigError, CraftError
 from craft_ros.geometry import Pose
-from craft_ros.kinematics import Q_MAX, Q_MIN, IKError, IKOptions, solve_ik
-from craft_ros.observation import TargetTracker, state_observation
+from craft_ros.policy_control import Command, StateController, VisionController
 from craft_ros.ticks import TickGrid, newest_before
 from craft_ros.trajectory import JointTrajectory
 from msgs_py import contract as c
@@ -85,12 +82,17 @@ class PolicyNode(LoopNode):
         self.config = declare_config(self, PolicyNodeConfig)
         from policies.runtime import checkpoint_kind, load_policy, load_state_policy
 
+        cfg = self.config
+        self.controller: StateController | VisionController
         try:
-            self.kind = checkpoint_kind(Path(self.config.checkpoint))
+            self.kind = checkpoint_kind(Path(cfg.checkpoint))
             if self.kind == "state":
-                self.state_policy = load_state_policy(Path(self.config.checkpoint))
+                self.controller = StateController(
+                    load_state_policy(Path(cfg.checkpoint)), cfg.rate_hz, cfg.horizon,
+                    cfg.ensemble_m, cfg.ensemble_window)
             else:
-                self.policy = load_policy(Path(self.config.checkpoint))
+                self.controller = VisionController(load_policy(Path(cfg.checkpoint)),
+                                                   cfg.rate_hz, cfg.horizon, cfg.max_step_m)
         except CraftError as e:
             raise ConfigError(str(e)) from None
         self.images: dict[str, deque[Any]] = {cam: deque(maxlen=3) for cam in c.CAMERAS}
@@ -116,14 +118,6 @@ class PolicyNode(LoopNode):
         self.pub_traj = publisher(self, c.ARM_TRAJECTORY)
         self.pub_grip = publisher(self, c.GRIPPER_COMMAND)
         self.pub_progress = publisher(self, c.POLICY_PROGRESS)
-        self.rng = np.random.default_rng(0)
-        self.ik = IKOptions(n_seeds=0, max_iterations=40)
-        self._gripper_open: bool | None = None
-        self.tracker = TargetTracker()
-        self.ensembler = TemporalEnsembler(self.config.ensemble_m, self.config.ensemble_window)
-        self.wait = GripperWait()
-        self._k = 0
-        self.steps = 0
 
     def on_image(self, camera: str, msg: Any) -> None:
         self.images[camera].append(msg)
@@ -170,14 +164,8 @@ class PolicyNode(LoopNode):
             self.get_logger().error(f"dropped malformed message on {c.EPISODE.name}: {e}")
             return
         self.active = episode.event is EpisodeEvent.BEGIN
-        self._gripper_open = None
-        self.tracker.reset()
-        self.ensembler.clear()
-        self.wait.reset()
         self._begin_ns = None
-        self._k = 0
-        if episode.seed is not None:
-            self.rng = np.random.default_rng(episode.seed)  # IK restarts repeat per episode
+        self.controller.reset(episode.seed)
 
     def joint_vector(self) -> np.ndarray | None:
         """Arm and finger joints in the contract's order."""
@@ -189,97 +177,40 @@ class PolicyNode(LoopNode):
         except KeyError:
             return None
 
-    def proprio(self) -> np.ndarray | None:
-        """Joints (9), gripper opening, TCP position and quaternion: as in the training cache."""
-        q = self.joint_vector()
-        if q is None or self.ee is None:
-            return None
-        return np.array([*q, q[7] + q[8], *self.ee.position, *self.ee.orientation], np.float32)
-
     def step(self, stamp_ns: int) -> None:
         """One control tick at the joint state stamped stamp_ns; then tell the sim it may go
         on (closed-loop lockstep)."""
         try:
             if self.active and self._begin_ns is None:
                 self._begin_ns = stamp_ns
-            if self.kind == "state":
-                self.control_state(stamp_ns)
-            else:
-                self.control(stamp_ns)
+            cmd = self.control(stamp_ns)
+            if cmd is not None:
+                self.publish(cmd, stamp_ns)
         finally:
             if self.context.ok():
                 self.pub_progress.publish(Clock(clock=to_time(stamp_ns)))
 
-    def command_gripper(self, open_: bool) -> None:
-        """Publish a gripper command if it changes the state."""
-        if open_ != self._gripper_open:
-            self.pub_grip.publish(Float64(data=GRIPPER_OPEN_WIDTH if open_
-                                          else GRIPPER_CLOSED_WIDTH))
-            self._gripper_open = open_
-
-    def control_state(self, now: int) -> None:
-        """State policy: observe, predict, ensemble, command (see the module docstring)."""
-        q = self.joint_vector()
-        if not self.active or not self.instruction or q is None or self.ee is None:
-            return
-        if self._gripper_open is None:
-            self.command_gripper(True)  # episodes start open, as every demonstration does
-        is_open = bool(self._gripper_open)
-        width = float(q[7] + q[8])
-        if self.wait.update(now, width):
-            return
-        target = self.tracker.update(self.detection(now), is_open)
-        if target is None:
-            return  # no detection yet: the arm holds
-        if self._k == 0:
-            self.get_logger().info(f"first action at sim time {now / 1e9:.2f} s")
-        obs = state_observation(self.ee.position, self.ee.orientation, float(is_open), target)
-        chunk = self.state_policy.act(obs, self.instruction)
-        k = self._k
-        self._k += 1
-        cmd = state_command(self.ensembler, k, self.ee, chunk, is_open, q[:7],
-                            self.config.horizon, self.rng, self.ik)
-        if cmd.gripper_open is not None:
-            self.command_gripper(cmd.gripper_open)
-            self.hold(q[:7], now)
-            self.wait.start(now, width)
-            self.steps += 1
-            return
-        if cmd.waypoints:
-            dt = 1.0 / self.config.rate_hz
-            times = np.arange(len(cmd.waypoints) + 1, dtype=np.float64) * dt
-            traj = JointTrajectory(c.ARM_JOINTS, times, np.vstack([q[:7], *cmd.waypoints]))
-            self.pub_traj.publish(trajectory_msg(traj, now))
-        self.steps += 1
-
-    def hold(self, q: np.ndarray, now: int) -> None:
-        """Command the arm to stay where it is."""
-        traj = JointTrajectory(c.ARM_JOINTS, np.array([0.0, 0.05]), np.vstack([q, q]))
-        self.pub_traj.publish(trajectory_msg(traj, now))
-
-    def control(self, now: int) -> None:
-        """Vision policy: observe, predict a chunk, command the arm and gripper."""
+    def control(self, now: int) -> Command | None:
+        """The controller's command at this tick, once the episode and its inputs are there."""
+        q, ee, ctl = self.joint_vector(), self.ee, self.controller
+        if not self.active or not self.instruction or q is None or ee is None:
+            return None
+        if isinstance(ctl, StateController):
+            return ctl.tick(now, q, ee, self.instruction, self.detection(now))
         table, wrist = self.image_before("table", now), self.image_before("wrist", now)
-        if not self.active or table is None or wrist is None or not self.instruction:
-            return
-        proprio = self.proprio()
-        if proprio is None or self.ee is None:
-            return
-        chunk = self.policy.act(image_array(table), image_array(wrist), proprio,
-                                self.instruction)
-        n = len(chunk) if self.config.horizon == 0 else min(self.config.horizon, len(chunk))
-        target = chunk_pose(self.ee, chunk, n, self.config.max_step_m)
-        q0 = np.clip(np.asarray(proprio[:7], np.float64), Q_MIN, Q_MAX)
-        try:
-            q = solve_ik(target, q0, self.rng, self.ik)
-        except IKError:
-            q = None
-        if q is not None:
-            dt = n / self.config.rate_hz
-            traj = JointTrajectory(c.ARM_JOINTS, np.array([0.0, dt]), np.vstack([q0, q]))
+        if table is None or wrist is None:
+            return None
+        return ctl.tick(q, ee, self.instruction, image_array(table), image_array(wrist))
+
+    def publish(self, cmd: Command, now: int) -> None:
+        """The gripper command (on a change), then the arm's trajectory from now."""
+        if cmd.gripper_open is not None:
+            self.pub_grip.publish(Float64(data=GRIPPER_OPEN_WIDTH if cmd.gripper_open
+                                          else GRIPPER_CLOSED_WIDTH))
+        if cmd.start is not None and cmd.waypoints:
+            times = np.arange(len(cmd.waypoints) + 1, dtype=np.float64) * cmd.period_s
+            traj = JointTrajectory(c.ARM_JOINTS, times, np.vstack([cmd.start, *cmd.waypoints]))
             self.pub_traj.publish(trajectory_msg(traj, now))
-        self.command_gripper(bool(chunk[0, 6] > 0.5))
-        self.steps += 1
 
 
 def main(args: list[str] | None = None) -> None:
