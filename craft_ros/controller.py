@@ -8,6 +8,7 @@ tolerances, goal_time_tolerance). The sim's action server is a thin shell around
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import IntEnum
 
@@ -121,6 +122,11 @@ def validate_goal(goal: TrajectoryGoal, joints: tuple[str, ...], now_ns: int,
                 raise GoalRejectedError(
                     TrajectoryErrorCode.INVALID_GOAL,
                     f"{len(names)} joint names but {len(row)} {label} at point {i}")
+    for label, rows in (("positions", goal.positions), ("velocities", goal.velocities),
+                        ("accelerations", goal.accelerations)):
+        if not all(math.isfinite(v) for row in rows for v in row):
+            raise GoalRejectedError(TrajectoryErrorCode.INVALID_GOAL,
+                                    f"{label} hold a value that is not finite")
     if any(goal.efforts):
         raise GoalRejectedError(TrajectoryErrorCode.INVALID_GOAL,
                                 "effort fields need an effort command interface")

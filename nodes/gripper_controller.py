@@ -9,6 +9,7 @@ preempts the running one (aborted).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -52,8 +53,11 @@ class GripperController:
 
     def _on_accepted(self, handle: ServerGoalHandle) -> None:
         self.preempt()
-        position = min(max(float(handle.request.command.position), 0.0),
-                       c.GRIPPER_OPEN_WIDTH / 2)
+        position = float(handle.request.command.position)
+        if not math.isfinite(position):
+            self._finish(handle, "abort", False, False)  # the fingers keep their command
+            return
+        position = min(max(position, 0.0), c.GRIPPER_OPEN_WIDTH / 2)
         self.command(2 * position)
         self.active = _Goal(handle, position, self.now_ns())
 

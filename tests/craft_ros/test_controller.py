@@ -3,6 +3,7 @@ laid out in the controller's joints, and when a running goal succeeds or aborts.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -208,3 +209,15 @@ def test_joint_tolerance_checks_only_positive_values():
     assert not tol.violated(-0.1, 0.2)  # on the boundary
     assert tol.violated(-0.11, 0.0)
     assert tol.violated(0.0, -0.21)
+
+
+def test_a_goal_with_a_value_that_is_not_finite_is_refused():
+    for bad in (math.nan, math.inf):
+        g = TrajectoryGoal(joint_names=("a",), times=(1.0,), positions=((bad,),))
+        with pytest.raises(GoalRejectedError, match="positions hold a value that is not finite"):
+            validate_goal(g, ("a",), 0)
+    g = TrajectoryGoal(joint_names=("a",), times=(1.0,), positions=((0.0,),),
+                       velocities=((math.nan,),))
+    with pytest.raises(GoalRejectedError, match="velocities") as info:
+        validate_goal(g, ("a",), 0)
+    assert info.value.code is TrajectoryErrorCode.INVALID_GOAL

@@ -4,6 +4,7 @@ codes, tolerances, preemption, cancel, and the hold at the step a goal ends."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -91,6 +92,7 @@ def test_rejected_goals_carry_the_controllers_error_codes(arm):
         "times not increasing": (goal(q0, 0.1, 1.0, times=[0.2, 0.4, 0.4, 0.8, 1.0]),
                                  Code.INVALID_GOAL),
         "non-zero final velocity": (goal(q0, 0.1, 1.0, final_velocity=0.1), Code.INVALID_GOAL),
+        "not finite": (goal(q0, math.nan, 1.0), Code.INVALID_GOAL),
         "ends in the past": (goal(q0, 0.1, 0.1, stamp_ns=max(1, now - 2_000_000_000)),
                              Code.OLD_HEADER_TIMESTAMP),
     }
@@ -181,3 +183,13 @@ def test_gripper_action_reaches_an_opening_and_the_sim_holds(arm):
     width = arm.js[-1].position[7] + arm.js[-1].position[8]
     assert width == pytest.approx(0.02, abs=0.003)
     arm.resume()
+    bad = client.send_goal_async(GripperCommand.Goal(
+        command=GripperCommandMsg(position=math.nan, max_effort=20.0)))
+    assert arm.probe.spin_until(bad.done, timeout=30)
+    refused = bad.result().get_result_async()
+    assert arm.probe.spin_until(refused.done, timeout=30)
+    assert refused.result().status == GoalStatus.STATUS_ABORTED
+    n = len(arm.js)
+    assert arm.probe.spin_until(lambda: len(arm.js) > n + 30, timeout=30)  # still stepping
+    width = arm.js[-1].position[7] + arm.js[-1].position[8]
+    assert width == pytest.approx(0.02, abs=0.003)  # the fingers kept their command
