@@ -140,8 +140,9 @@ DETECTOR_PROGRESS = Topic("/craft/detector/progress", "rosgraph_msgs/msg/Clock",
                           "on; the sim never runs more than detector_lead_s past it",
                           record=False)
 MOTION_PROGRESS = Topic("/craft/motion/progress", "rosgraph_msgs/msg/Clock", COMMAND_QOS,
-                        Provider.CRAFT, "sim time a motion node has watched its trajectory up "
-                        "to (time 0 releases the sim); completion is seen at the same step "
+                        Provider.CRAFT, "sim time a task-side or motion node has watched the "
+                        "sim up to while it waits on sim time (settling, the gripper, a "
+                        "hand-off; time 0 releases the sim), so the wait ends at the same step "
                         "in every run", record=False)
 DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", COMMAND_QOS,
                     Provider.SIMULATOR, "sim timing, once per sim second: cumulative wall seconds "
