@@ -55,7 +55,7 @@ def test_gripper_command_threshold() -> None:
         True, False, True, False]
 
 
-@pytest.mark.parametrize("module", ["craft_ros.mixing.states", "nodes.policy_node"])
+@pytest.mark.parametrize("module", ["craft_ros.mixing.states", "craft_ros.policy_control"])
 def test_training_and_node_share_the_builder(module: str) -> None:
     import importlib
 
