@@ -101,6 +101,9 @@ class EvaluatorConfig:
     results: str = ""  # JSON-lines file: one line per trial, appended and fsynced
     seed_queue: bool = False  # trial seeds from /craft/seed_queue (a Ray worker) instead
     done_seeds: tuple[int, ...] = ()  # seeds of the stream with a result already (resume)
+    # names of every bag in the output directory: a trial run again after its graph died
+    # gets the next attempt's name (eval_test_100007.a1), never the interrupted bag's
+    taken_ids: tuple[str, ...] = ()
 
     def seeds(self) -> list[int]:
         """This evaluator's trial seeds: its stream, less those done already."""

@@ -32,3 +32,10 @@ class Split(StrEnum):
     def stream(self) -> int:
         """Index of this split's independent seed stream."""
         return {Split.TRAIN: 0, Split.TEST: 1, Split.ZEROSHOT: 2}[self]
+
+
+class PolicyKind(StrEnum):
+    """Which policy a checkpoint holds."""
+
+    STATE = "state"  # proprioception and the target's position (the CPU default)
+    VISION = "vision"  # camera images and proprioception

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+from craft_ros.types import PolicyKind
 from launch_py.description import LaunchDescription, NodeSpec
 from launch_py.errors import LaunchError
 
@@ -79,7 +80,8 @@ def collect_srp_graph(out_dir: str = "bags", **task: object) -> LaunchDescriptio
     ))
 
 
-def eval_graph(out_dir: str = "bags", checkpoint: str = "", policy_kind: str = "vision",
+def eval_graph(out_dir: str = "bags", checkpoint: str = "",
+               policy_kind: PolicyKind = PolicyKind.VISION,
                rate_hz: float = 30.0, detect_hz: int = 2,
                **evaluator: object) -> LaunchDescription:
     """Closed-loop evaluation: sim, recorder (if evaluator record), planner (near init only),
@@ -93,7 +95,7 @@ def eval_graph(out_dir: str = "bags", checkpoint: str = "", policy_kind: str = "
     seed = int(evaluator.get("first_seed", 0))  # type: ignore[call-overload]
     record = bool(evaluator.get("record", True))
     near = evaluator.get("init") == "near"
-    state = policy_kind == "state"
+    state = policy_kind is PolicyKind.STATE
     sim = sim_graph().nodes[0]
     joint_hz = 120  # the sim's default
     sim_params: dict[str, object] = {}

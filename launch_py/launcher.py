@@ -102,6 +102,11 @@ class Launcher:
             self._params[spec.name] = write_parameter_file(
                 spec, params, self.log_dir / f"{spec.name}.params.yaml")
 
+    def pid(self, node: str) -> int | None:
+        """The process id of a started node (None if the graph has no such node)."""
+        proc = self.processes.get(node)
+        return None if proc is None else proc.popen.pid
+
     @property
     def domain_id(self) -> int:
         """The graph's ROS_DOMAIN_ID (known once started)."""

@@ -13,7 +13,7 @@ import numpy as np
 from craft_ros.approach import ApproachError, ApproachParams, sample_approach
 from craft_ros.atomic import append_line
 from craft_ros.collision import CollisionChecker
-from craft_ros.episode import EpisodeSummary, episode_id
+from craft_ros.episode import EpisodeSummary
 from craft_ros.evaluation import ReleaseWatch, TraceRecorder, score_trial
 from craft_ros.geometry import Pose
 from craft_ros.grasp_planning import workspace_scene
@@ -22,6 +22,7 @@ from craft_ros.motion import MotionKind
 from craft_ros.task import (
     EVAL_STREAM,
     EpisodeFailedError,
+    EpisodeIds,
     EvaluatorConfig,
     Init,
     Move,
@@ -41,10 +42,10 @@ class EvalFlow:
     """Closed-loop trials refereed from ground truth (simulation only)."""
 
     def __init__(self, side: TaskSide, cfg: EvaluatorConfig, truth: GroundTruthScene,
-                 ee: LatestPose) -> None:
+                 ee: LatestPose, ids: EpisodeIds) -> None:
         self.node, self.arm, self.sim = side.node, side.arm, side.sim
         self.recorder, self.motion = side.recorder, side.motion
-        self.cfg, self.truth, self.ee = cfg, truth, ee
+        self.cfg, self.truth, self.ee, self.ids = cfg, truth, ee, ids
 
     def trial(self, seed: int) -> None:
         """One closed-loop trial, scored from ground truth."""
@@ -58,7 +59,7 @@ class EvalFlow:
         settled_ns = truth.stamp_ns
         target = reset.target
         init = self.bring_near(target, rng) if near else cfg.init.value
-        summary = EpisodeSummary(episode_id(cfg.episode_prefix, cfg.split, seed),
+        summary = EpisodeSummary(self.ids(seed),
                                  EpisodeKind.EVAL, seed, cfg.split, target,
                                  instruction_for(target, rng),
                                  info={"init": init, "policy": cfg.policy})

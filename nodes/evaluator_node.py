@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import sys
 
-from craft_ros.task import EvaluatorConfig
+from craft_ros.task import EpisodeIds, EvaluatorConfig
 from craft_ros.types import Stage
 from msgs_py import contract as c
 from nodes.common import LoopNode, main_for
@@ -34,7 +34,8 @@ class EvaluatorNode(LoopNode):
         self.config = cfg = declare_config(self, EvaluatorConfig)
         truth = GroundTruthScene(self)
         self.side = TaskSide.of(self, cfg.recorder_timeout_s, truth, record=cfg.record)
-        self.flow = EvalFlow(self.side, cfg, truth, LatestPose(self, c.EE_POSE))
+        self.ids = EpisodeIds(cfg.episode_prefix, cfg.split, cfg.taken_ids)
+        self.flow = EvalFlow(self.side, cfg, truth, LatestPose(self, c.EE_POSE), self.ids)
 
     def run(self) -> None:
         """Every trial, then return (the process exits 0)."""
@@ -49,7 +50,7 @@ class EvaluatorNode(LoopNode):
         self.spin_until(connected, 60.0, "the policy graph to connect")
         self.side.recorder.wait_hearing_sim()
         self.side.recorder.set_stage(Stage.IDLE)
-        seeds = SeedQueueClient(self).seeds() if cfg.seed_queue else cfg.seeds()  # queue: Ray
+        seeds = SeedQueueClient(self).seeds(self.ids) if cfg.seed_queue else cfg.seeds()  # Ray
         for seed in seeds:
             if not self.context.ok():
                 return

@@ -43,6 +43,7 @@ from craft_ros.geometry import Pose
 from craft_ros.policy_control import Command, StateController, VisionController
 from craft_ros.ticks import TickGrid, newest_before
 from craft_ros.trajectory import JointTrajectory
+from craft_ros.types import PolicyKind
 from msgs_py import contract as c
 from msgs_py.contract import GRIPPER_CLOSED_WIDTH, GRIPPER_OPEN_WIDTH
 from msgs_py.messages import from_time, image_array, to_time
@@ -86,7 +87,7 @@ class PolicyNode(LoopNode):
         self.controller: StateController | VisionController
         try:
             self.kind = checkpoint_kind(Path(cfg.checkpoint))
-            if self.kind == "state":
+            if self.kind is PolicyKind.STATE:
                 self.controller = StateController(
                     load_state_policy(Path(cfg.checkpoint)), cfg.rate_hz, cfg.horizon,
                     cfg.ensemble_m, cfg.ensemble_window)
@@ -109,7 +110,7 @@ class PolicyNode(LoopNode):
         subscription(self, c.INSTRUCTION, self.on_instruction)
         subscription(self, c.EPISODE, self.on_episode)
         subscription(self, c.TARGET, self.on_target)
-        if self.kind == "vision":
+        if self.kind is PolicyKind.VISION:
             for cam in c.CAMERAS:
                 subscription(self, c.camera_topics(cam)[0],
                              functools.partial(self.on_image, cam))

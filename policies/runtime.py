@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from craft_ros.errors import CraftError
 from craft_ros.mixing.cache import CacheConfig, _resizer
+from craft_ros.types import PolicyKind
 from policies.model import PROPRIO_DIM, BCPolicy, PolicyConfig, PolicyError
 from policies.tokenizer import Tokenizer
 
@@ -217,13 +218,13 @@ def _load(path: Path | str) -> tuple[Path, Any]:
         raise CheckpointError(f"{path}: not a readable checkpoint ({type(e).__name__})") from None
 
 
-def checkpoint_kind(path: Path | str) -> str:
-    """"state" or "vision": which policy a checkpoint (file or run directory) holds."""
+def checkpoint_kind(path: Path | str) -> PolicyKind:
+    """Which policy a checkpoint (file or run directory) holds."""
     path, data = _load(path)
-    if isinstance(data, dict) and data.get("kind") == "state":
-        return "state"
+    if isinstance(data, dict) and data.get("kind") == PolicyKind.STATE.value:
+        return PolicyKind.STATE
     if isinstance(data, dict) and data.get("format") == CHECKPOINT_FORMAT:
-        return "vision"
+        return PolicyKind.VISION
     raise CheckpointError(f"{path}: not a policy checkpoint")
 
 

@@ -14,7 +14,8 @@ import numpy as np
 from craft_ros.catalog import CATALOG, CatalogObject, get_object
 from craft_ros.errors import ConfigError
 from craft_ros.grasp_cache import CacheStatus, GraspCache, annotation_params, label_seed
-from craft_ros.grasps import AnnotationParams, AnnotationResult, Grasp, annotate, timed_annotation
+from craft_ros.grasps import AnnotationResult, Grasp
+from sim_bridge.annotation import annotate_object
 from sim_bridge.surface import SurfaceCloud, sample_surface
 
 DEFAULT_CACHE = Path("bags/grasp_cache")
@@ -44,23 +45,6 @@ def _objects(names: list[str]) -> list[CatalogObject]:
     for n in names:
         seen.setdefault(n, get_object(n))
     return list(seen.values())
-
-
-def annotate_object(obj: CatalogObject, params: AnnotationParams,
-                    clouds: list[SurfaceCloud] | None = None) -> AnnotationResult:
-    """Sample obj's surface and annotate it, timed; the RNG is seeded from the cache key.
-
-    The surface cloud is appended to clouds if given (for plotting).
-    """
-    rng = np.random.default_rng(label_seed(obj, params))
-
-    def work() -> tuple[tuple[Grasp, ...], int]:
-        cloud = sample_surface(obj, rng, spacing=params.surface_spacing)
-        if clouds is not None:
-            clouds.append(cloud)
-        return annotate(cloud.points, cloud.normals, params, rng), len(cloud.points)
-
-    return timed_annotation(work, params)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -83,9 +83,9 @@ def run_sim(args: argparse.Namespace) -> int:
 
 def run_record(args: argparse.Namespace) -> int:
     """Run the recorder benchmark."""
-    from craft_cli.benchmarks.record import bench_record_modes
     from craft_ros.bags.writer import Compression
     from craft_ros.errors import ConfigError
+    from runs.benchmarks.record import bench_record_modes
 
     names = [m.strip() for m in args.compression.split(",") if m.strip()]
     allowed = [m.value for m in Compression]
@@ -102,11 +102,10 @@ def run_record(args: argparse.Namespace) -> int:
 
 def run_collect(args: argparse.Namespace) -> int:
     """Run the collection benchmark."""
-    from craft_cli.benchmarks.collect import bench_collect
     from craft_ros.types import EpisodeKind
+    from runs.benchmarks.collect import bench_collect_modes, bench_collect_ray
 
     if args.ray is not None:
-        from craft_cli.benchmarks.collect import bench_collect_ray
         from craft_ros.errors import ConfigError
 
         if args.mode == "both":
@@ -114,38 +113,16 @@ def run_collect(args: argparse.Namespace) -> int:
         write_result(args.out, f"collect_ray_{args.mode}", bench_collect_ray(
             EpisodeKind(args.mode), args.episodes, args.seed, args.workers, args.ray or None))
         return 0
-    from sim_bridge.bench import bench_sim
-
-    modes = ["full", "srp"] if args.mode == "both" else [args.mode]
-    results = {m: bench_collect(EpisodeKind(m), args.episodes, args.seed) for m in modes}
-    # The bound: the sim alone stepping physics and rendering both cameras at the rates a
-    # collection uses, on this machine in this run.
-    sim = bench_sim(sim_seconds=5.0)
-    bound = sim["realtime_factor_cameras_on"]
-    for r in results.values():
-        rtf = r["mean_episode_sim_s"] / r["mean_episode_wall_s"] if r["episodes"] else 0.0
-        r["real_time_factor"] = round(rtf, 4)
-        r["render_bound_rtf"] = round(bound, 4)
-        r["of_render_bound"] = round(rtf / bound, 4)
-    if len(results) == 1:
-        write_result(args.out, f"collect_{args.mode}", results[args.mode])
-        return 0
-    full, srp = results["full"], results["srp"]
-    write_result(args.out, "collect_both", {
-        "benchmark": "collect_both", "full": full, "srp": srp,
-        "render_bound": {"real_time_factor": round(bound, 4),
-                         "render_ms_per_frame": round(sim["render_ms_per_frame"], 3),
-                         "what": "the sim alone: physics and both cameras at 30 Hz"},
-        "srp_to_full_wall_per_episode": srp["wall_per_episode_s"] / full["wall_per_episode_s"],
-        "full_to_srp_speedup": full["wall_per_episode_s"] / srp["wall_per_episode_s"],
-        "srp_to_full_in_episode_wall": srp["mean_episode_wall_s"] / full["mean_episode_wall_s"],
-        "paper_speedup": 2.5})
+    modes = (EpisodeKind.FULL, EpisodeKind.SRP) if args.mode == "both" \
+        else (EpisodeKind(args.mode),)
+    write_result(args.out, f"collect_{args.mode}",
+                 bench_collect_modes(modes, args.episodes, args.seed))
     return 0
 
 
 def run_eval(args: argparse.Namespace) -> int:
     """Run the closed-loop evaluation benchmark."""
-    from craft_cli.benchmarks.eval import bench_eval
+    from runs.benchmarks.eval import bench_eval
 
     objects = tuple(o.strip() for o in args.objects.split(",") if o.strip())
     runs = {"no_bags": bench_eval(args.run, args.trials, args.workers, objects, False,

@@ -7,13 +7,13 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from craft_cli.collect import COLLECT_MODES
 from craft_ros.bags.writer import Compression
 from craft_ros.grasp_planning import Approach, GraspSelection
 from craft_ros.types import EpisodeKind, Split
+from runs.collection import COLLECT_MODES
 
 if TYPE_CHECKING:
-    from craft_cli.ray_cluster import RayTarget
+    from runs.pool import WorkerPool
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -58,39 +58,39 @@ def add_ray_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --ray: worker graphs per node (default: the node's CPUs)")
 
 
-def ray_target(args: argparse.Namespace) -> RayTarget | None:
-    """The Ray cluster asked for (ConfigError saying how to install Ray if it is missing)."""
-    from craft_cli.ray_cluster import RayTarget, require_ray
+def worker_pool(args: argparse.Namespace, workers: int, max_restarts: int) -> WorkerPool:
+    """The pool asked for: `workers` local graphs (--workers), or a Ray cluster (--ray;
+    ConfigError saying how to install Ray if it is missing)."""
     from craft_ros.errors import ConfigError
+    from runs.pool import LocalPool
+    from runs.ray_pool import RayPool, RayTarget, require_ray
 
     if args.ray is None:
         if args.workers_per_node is not None:
             raise ConfigError("--workers-per-node needs --ray (locally: --workers)")
-        return None
+        return LocalPool(args.workers or workers, max_restarts)
     if args.workers is not None:
         raise ConfigError("--workers is the local pool's; on a Ray cluster use "
                           "--workers-per-node")
     require_ray(local_only=not args.ray)
-    return RayTarget(args.ray or None, args.workers_per_node)
+    return RayPool(RayTarget(args.ray or None, args.workers_per_node), max_restarts)
 
 
 def run(args: argparse.Namespace) -> int:
     """Collect; exit 0 when every worker finished, 1 otherwise."""
-    from craft_cli.collect import CollectConfig, collect, say
-    from craft_ros.errors import ConfigError
     from craft_ros.skips import commonest
+    from runs.collection import CollectConfig, collect
+    from runs.progress import say
 
-    if args.max_restarts < 0:
-        raise ConfigError(f"--max-restarts must be >= 0, got {args.max_restarts}")
-
+    pool = worker_pool(args, 1, args.max_restarts)
     config = CollectConfig(
         mode=EpisodeKind(args.mode), episodes=args.episodes, out=args.out, seed=args.seed,
         split=Split(args.split),
         objects=tuple(o.strip() for o in args.objects.split(",") if o.strip()),
-        workers=args.workers or 1, approach=Approach(args.approach),
+        approach=Approach(args.approach),
         grasps=GraspSelection(args.grasps), grasp_cache=args.grasp_cache,
-        resume=args.resume, compression=Compression(args.compression), ray=ray_target(args))
-    summary = collect(config, max_restarts=args.max_restarts)
+        resume=args.resume, compression=Compression(args.compression))
+    summary = collect(config, pool)
     t = summary["totals"]
     rate = "-" if t["success_rate"] is None else f"{100 * t['success_rate']:.0f}%"
     restarts = (f", {t['restarts']} graph restart(s) ("

@@ -19,9 +19,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run (or resume) the demo experiment and print the success table."""
-    from craft_cli.experiment import ExperimentConfig, results_table, run_experiment
+    from runs.experiment import ExperimentConfig, results_table, run_experiment
+    from runs.pool import LocalPool
 
-    results = run_experiment(ExperimentConfig.load(args.config), args.out)
+    config = ExperimentConfig.load(args.config)
+    results = run_experiment(config, args.out, LocalPool(config.workers))
     print(results_table(results))
     print(f"bags, manifests, checkpoints and plots under {args.out}/ "
           f"(N1 sweep plot: {args.out / 'sweep.png'}); wall {results['wall_s']} s")

@@ -17,11 +17,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run or resume the experiment and print its table."""
-    from craft_cli.experiment import ExperimentConfig, results_table, run_experiment
+    from runs.experiment import ExperimentConfig, results_table, run_experiment
+    from runs.pool import LocalPool
 
     config = ExperimentConfig.load(args.config)
     out = args.out or Path("bags/experiments") / config.name
-    results = run_experiment(config, out)
+    results = run_experiment(config, out, LocalPool(config.workers))
     print(results_table(results))
     plots = ", ".join(str(out / f) for f in ("sweep.png", "mixture.png", "novel.png")
                       if (out / f).exists())

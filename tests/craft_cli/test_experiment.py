@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from craft_cli.experiment import ExperimentConfig
 from craft_ros.errors import ConfigError
 from craft_ros.evaluation import Outcome
+from runs.experiment import ExperimentConfig
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "experiment_ci.yaml"
 CRAFT = [sys.executable, "-c", "from craft_cli.main import main; main()"]
@@ -89,7 +89,7 @@ def test_configs_in_the_repository_load(tmp_path):
 
 def test_the_study_summary_pairs_scenes_tests_and_fits(tmp_path):
     """summarize_study on evaluation reports written as `craft eval` writes them."""
-    from craft_cli.experiment import plot_study, results_table, summarize_study
+    from runs.experiment import plot_study, results_table, summarize_study
 
     config = ExperimentConfig(tasks=("yellow_can",), n1=(5,), arms=("wo_srp", "w_srp"),
                               mixture_total=10, mixture_p=(0.0, 0.5), eval_trials=20)
@@ -120,8 +120,8 @@ def test_the_study_summary_pairs_scenes_tests_and_fits(tmp_path):
 
 
 def test_a_shared_arm_reports_its_source_run_and_point_trials_apply_off_the_headline(tmp_path):
-    from craft_cli.experiment import _splits, results_table, summarize_study
     from craft_ros.experiment import evaluation_source
+    from runs.experiment import _splits, results_table, summarize_study
 
     config = ExperimentConfig(tasks=("yellow_can",), n1=(5,), mixture_total=15,
                               mixture_p=(0.0, 0.67), eval_trials=20, point_trials=10)

@@ -19,10 +19,10 @@ from pathlib import Path
 
 import pytest
 
-from craft_cli.ray_cluster import LOCAL_ONLY_ENV
 from craft_ros.bags.layout import read_sidecar
 from craft_ros.bags.reader import verify_bag
 from craft_ros.episode import BagStatus
+from runs.ray_pool import LOCAL_ONLY_ENV
 
 pytestmark = pytest.mark.graph
 

@@ -16,7 +16,6 @@ import time
 import pytest
 from std_msgs.msg import String
 
-from craft_cli.collect import CollectConfig, ensure_labels
 from craft_ros.approach import ApproachRequest, ApproachResult
 from craft_ros.bags.reader import verify_bag
 from craft_ros.codec import CodecError
@@ -26,6 +25,7 @@ from launch_py.graphs import collect_full_graph
 from launch_py.launcher import ExitReason
 from msgs_py import contract as c
 from nodes.common import qos_profile
+from runs.collection import CollectConfig, ensure_labels
 
 pytestmark = pytest.mark.graph
 

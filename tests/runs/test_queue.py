@@ -1,5 +1,5 @@
-"""The Ray queue of `craft collect --ray` without a cluster: it hands out the scenes the local
-pool would try, within the same budget, on a first run and on a resume."""
+"""The seed queue of a Ray pool without a cluster: it hands out the scenes the local pool would
+try, within the same budget, on a first run and on a resume."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from craft_cli.collect import BagState, CollectConfig
-from craft_cli.ray_cluster import SeedQueue, collection_plan
 from craft_ros.task import TaskManagerConfig, scene_seeds
 from craft_ros.types import EpisodeKind
+from runs.collection import BagState, CollectConfig, CollectJob
+from runs.queue import SeedQueue
 
 
 def leased_until_given_up(queue: SeedQueue) -> list[int]:
@@ -27,7 +27,7 @@ def test_the_queue_tries_the_local_pools_scenes(tmp_path: Path, done: frozenset[
     out = tmp_path / "shared"
     out.mkdir()
     config = CollectConfig(EpisodeKind.SRP, episodes=4, out=out, seed=2)
-    plan = collection_plan(config, BagState(done, frozenset()))
+    plan = CollectJob(config, BagState(done, frozenset())).queue_plan()
     assert plan.need == 4 - len(done)
     local = list(scene_seeds(2, 1, 4, done, TaskManagerConfig.max_scenes_factor))
     assert leased_until_given_up(SeedQueue(plan)) == local

@@ -16,6 +16,7 @@ import json
 import sys
 import time
 from dataclasses import asdict, dataclass, field
+from enum import StrEnum
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -23,7 +24,7 @@ import yaml
 
 from craft_ros.atomic import write_json_atomic, write_text_atomic
 from craft_ros.catalog import CATALOG, resolve_objects
-from craft_ros.errors import ConfigError, CraftError
+from craft_ros.errors import ConfigError
 from craft_ros.evaluation import (
     fit_log_mixture,
     mcnemar_exact,
@@ -37,10 +38,16 @@ from craft_ros.experiment import (
     evaluation_source,
     training_source,
 )
-from craft_ros.types import EpisodeKind, Split
+from craft_ros.grasp_planning import GraspSelection
+from craft_ros.task import Init
+from craft_ros.types import EpisodeKind, PolicyKind, Split
+from runs.collection import CollectConfig, collect
+from runs.errors import RunError
+from runs.evaluation import EvalConfig, evaluate
+from runs.pool import WorkerPool
 
 
-class ExperimentError(CraftError):
+class ExperimentError(RunError):
     """The experiment stopped (interrupted, or a step could not finish); rerun resumes it."""
 
 
@@ -64,7 +71,7 @@ class ExperimentConfig:
     novel_n2: int = 0  # its SRP episodes; 0: srp_ratio * min(n1)
     upper_n1: tuple[int, ...] = ()  # sweep points with the upper bound (if in arms); (): all
     train_seeds: tuple[int, ...] = (0,)
-    policy: str = "state"  # state (the CPU default) or vision
+    policy: PolicyKind = PolicyKind.STATE
     train_steps: int = 6000  # state policy: optimiser steps, the same for every arm
     srp_tail_min: int = 0  # state policy: StepConfig.srp_tail_min, the same for every arm
     shift_m: float = 0.12  # state policy: StateTrainConfig.shift_m (0: no translation aug.)
@@ -76,11 +83,11 @@ class ExperimentConfig:
     epochs: int = 10  # vision policy
     batch_size: int = 64  # vision policy (the state policy uses its own default, 256)
     lr: float = 1e-3
-    grasps: str = "top_down"  # full-stage demonstrations: one canonical grasp per object
+    grasps: GraspSelection = GraspSelection.TOP_DOWN  # full-stage demos: one grasp per object
     srp_split: Split = Split.ZEROSHOT  # where the SRP-only scenes come from
     bags: bool = False  # one bag per evaluation trial
     eval_split: Split = Split.ZEROSHOT
-    eval_init: str = "random"
+    eval_init: Init = Init.RANDOM
     eval_trials: int = 200  # per training seed, for the headline pair (smallest N1)
     point_trials: int = 0  # per training seed, for every other arm; 0: eval_trials
     reference_split: Split | None = None  # also evaluated on this split (e.g. test)
@@ -109,12 +116,6 @@ class ExperimentConfig:
             raise ConfigError(f"yaw_deg must be in [0, 180], got {self.yaw_deg}")
         if not self.train_seeds or len(set(self.train_seeds)) != len(self.train_seeds):
             raise ConfigError(f"train_seeds must be distinct, got {list(self.train_seeds)}")
-        if self.policy not in ("state", "vision"):
-            raise ConfigError(f"policy must be state or vision, got {self.policy!r}")
-        if self.grasps not in ("any", "top_down", "canonical"):
-            raise ConfigError(f"grasps must be any, top_down or canonical, got {self.grasps!r}")
-        if self.eval_init not in ("random", "near"):
-            raise ConfigError(f"eval_init must be random or near, got {self.eval_init!r}")
         if (self.reference_split is None) != (self.reference_trials == 0):
             raise ConfigError("reference_split and reference_trials > 0 go together")
 
@@ -149,12 +150,25 @@ class ExperimentConfig:
                 if key in data:
                     v = data[key]
                     data[key] = tuple(v) if isinstance(v, list) else (v,)
-            for key in ("eval_split", "srp_split", "reference_split"):
+            for key, enum in ENUM_KEYS.items():
                 if data.get(key) is not None:
-                    data[key] = Split(data[key])
+                    data[key] = _member(enum, key, data[key])
             return ExperimentConfig(**data)
         except (TypeError, ValueError) as e:
             raise ConfigError(f"{path}: {e}") from None
+
+
+ENUM_KEYS: dict[str, type[StrEnum]] = {
+    "eval_split": Split, "srp_split": Split, "reference_split": Split,
+    "policy": PolicyKind, "grasps": GraspSelection, "eval_init": Init}
+
+
+def _member(enum: type[StrEnum], key: str, value: object) -> StrEnum:
+    try:
+        return enum(str(value))
+    except ValueError:
+        raise ConfigError(f"{key} must be one of {', '.join(m.value for m in enum)}, "
+                          f"got {value!r}") from None
 
 
 def _log(echo: TextIO, text: str) -> None:
@@ -174,13 +188,11 @@ def object_seed(config: ExperimentConfig, name: str, kind: EpisodeKind) -> int:
             + OBJECT_SEED_STRIDE * index)
 
 
-def run_experiment(config: ExperimentConfig, out: Path,
+def run_experiment(config: ExperimentConfig, out: Path, pool: WorkerPool,
                    echo: TextIO | None = None) -> dict[str, Any]:
-    """Run (or resume) every step; returns and writes the results."""
+    """Run (or resume) every step, collections and evaluations on pool; returns and writes
+    the results."""
     echo = sys.stderr if echo is None else echo  # the stderr of now, not of import time
-    from craft_cli.collect import CollectConfig, collect
-    from craft_cli.evaluate import EvalConfig, evaluate
-    from craft_ros.grasp_planning import GraspSelection
     from craft_ros.mixing.cache import build_cache
     from craft_ros.mixing.mix import plan_mix, write_mix
     from craft_ros.mixing.states import StepConfig
@@ -205,8 +217,8 @@ def run_experiment(config: ExperimentConfig, out: Path,
             t0 = time.monotonic()
             collect(CollectConfig(mode=kind, episodes=n, out=d, split=split,
                                   seed=object_seed(config, task, kind), objects=(task,),
-                                  workers=config.workers, resume=d.exists(),
-                                  grasps=GraspSelection(config.grasps)), echo=echo)
+                                  resume=d.exists(), grasps=config.grasps),
+                    pool, echo=echo)
             if not _collected(d, n):
                 raise ExperimentError(f"collection into {d} stopped before {n} episodes; "
                                       f"rerun the experiment to resume it")
@@ -225,7 +237,7 @@ def run_experiment(config: ExperimentConfig, out: Path,
                             report=lambda line: _log(echo, line),
                             srp_tasks=arm.srp_tasks)
             write_mix(plan, mix_dir)
-            if config.policy == "vision":
+            if config.policy is PolicyKind.VISION:
                 build_cache(mix_dir, progress=lambda line: _log(echo, line))
         for seed in config.train_seeds:
             run_dir = out / "runs" / train_key / f"seed{seed}"
@@ -233,7 +245,7 @@ def run_experiment(config: ExperimentConfig, out: Path,
             if not (run_dir / "best.pt").exists():
                 t0 = time.monotonic()
                 _log(echo, f"{train_key} seed {seed}: training")
-                if config.policy == "state":
+                if config.policy is PolicyKind.STATE:
                     train_state(mix_dir, run_dir,
                                 StateTrainConfig(steps=config.train_steps, seed=seed,
                                                  shift_m=config.shift_m,
@@ -262,8 +274,8 @@ def run_experiment(config: ExperimentConfig, out: Path,
                 report = evaluate(EvalConfig(
                     run=run_dir, split=split, init=config.eval_init, trials=trials,
                     out=eval_dir, seed=first, objects=arm.eval_objects,
-                    workers=config.workers, max_trial_s=config.max_trial_s, bags=config.bags,
-                    resume=eval_dir.exists()), echo=echo)
+                    max_trial_s=config.max_trial_s, bags=config.bags,
+                    resume=eval_dir.exists()), pool, echo=echo)
                 if not report["complete"]:
                     raise ExperimentError(f"evaluation in {eval_dir} stopped after "
                                           f"{len(report['trials'])}/{trials} trials; rerun "

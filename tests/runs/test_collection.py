@@ -6,9 +6,9 @@ import io
 
 import pytest
 
-from craft_cli.collect import CollectConfig, ensure_labels
 from craft_ros.errors import ConfigError
 from craft_ros.types import EpisodeKind
+from runs.collection import CollectConfig, ensure_labels
 from tests.conftest import craft_inprocess
 
 

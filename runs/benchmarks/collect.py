@@ -7,16 +7,16 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from craft_ros.bags.layout import list_bags, read_sidecar
 from craft_ros.bags.reader import decoded
 from craft_ros.episode import BagStatus
 from craft_ros.types import EpisodeKind
 from msgs_py import contract as c
-
-if TYPE_CHECKING:
-    from craft_cli.ray_cluster import RayTarget
+from runs.collection import CollectConfig, collect
+from runs.pool import LocalPool, WorkerPool
+from runs.ray_pool import RayPool, RayTarget, require_ray
 
 PARTS = ("physics", "render", "publish", "pacer_wait", "paused")
 
@@ -36,17 +36,14 @@ def _sim_timing(bag: Path) -> dict[str, float]:
 
 
 def bench_collect(mode: EpisodeKind, episodes: int = 5, seed: int = 0,
-                  out: Path | None = None, workers: int = 1,
-                  ray: RayTarget | None = None) -> dict[str, Any]:
-    """Collect `episodes` with `workers` local graphs (or on a Ray cluster); the wall-time
-    split per episode."""
-    from craft_cli.collect import CollectConfig, collect
-
+                  out: Path | None = None, pool: WorkerPool | None = None) -> dict[str, Any]:
+    """Collect `episodes` on pool (one local graph by default); the wall-time split per
+    episode."""
     scratch = Path(tempfile.mkdtemp(prefix="craft-bench-collect-")) if out is None else out
     try:
         t0 = time.monotonic()
         summary = collect(CollectConfig(mode=mode, episodes=episodes, out=scratch / "bags",
-                                        seed=seed, workers=workers, ray=ray), echo=sys.stderr)
+                                        seed=seed), pool or LocalPool(), echo=sys.stderr)
         command_wall = time.monotonic() - t0
         rows: list[dict[str, Any]] = []
         for bag in list_bags(scratch / "bags"):
@@ -98,12 +95,10 @@ def bench_collect_ray(mode: EpisodeKind, episodes: int, seed: int, workers: int,
                       address: str | None = None) -> dict[str, Any]:
     """The same episodes with the local process pool (`workers` graphs) and on a Ray cluster
     (a local one unless address; `workers` graphs per node), one after the other."""
-    from craft_cli.ray_cluster import RayTarget, require_ray
-
     require_ray(local_only=address is None)
-    local = bench_collect(mode, episodes, seed, workers=workers)
-    on_ray = bench_collect(mode, episodes, seed, workers=1,
-                           ray=RayTarget(address, workers_per_node=workers))
+    local = bench_collect(mode, episodes, seed, pool=LocalPool(workers))
+    on_ray = bench_collect(mode, episodes, seed,
+                           pool=RayPool(RayTarget(address, workers_per_node=workers)))
     rate_local, rate_ray = (r["episodes_per_wall_minute"] for r in (local, on_ray))
     per_command = [r["episodes"] / r["command_wall_s"] * 60 for r in (local, on_ray)]
     return {
@@ -118,3 +113,31 @@ def bench_collect_ray(mode: EpisodeKind, episodes: int, seed: int, workers: int,
         if per_command[0] else None,
         "goal_ratio": 0.9,
     }
+
+
+def bench_collect_modes(modes: tuple[EpisodeKind, ...], episodes: int, seed: int
+                        ) -> dict[str, Any]:
+    """Each mode's collection beside the render bound measured in the same run: the sim alone
+    stepping physics and rendering both cameras at the rates a collection uses."""
+    from sim_bridge.bench import bench_sim
+
+    results = {m.value: bench_collect(m, episodes, seed) for m in modes}
+    sim = bench_sim(sim_seconds=5.0)
+    bound = sim["realtime_factor_cameras_on"]
+    for r in results.values():
+        rtf = r["mean_episode_sim_s"] / r["mean_episode_wall_s"] if r["episodes"] else 0.0
+        r["real_time_factor"] = round(rtf, 4)
+        r["render_bound_rtf"] = round(bound, 4)
+        r["of_render_bound"] = round(rtf / bound, 4)
+    if len(results) == 1:
+        return next(iter(results.values()))
+    full, srp = results["full"], results["srp"]
+    return {
+        "benchmark": "collect_both", "full": full, "srp": srp,
+        "render_bound": {"real_time_factor": round(bound, 4),
+                         "render_ms_per_frame": round(sim["render_ms_per_frame"], 3),
+                         "what": "the sim alone: physics and both cameras at 30 Hz"},
+        "srp_to_full_wall_per_episode": srp["wall_per_episode_s"] / full["wall_per_episode_s"],
+        "full_to_srp_speedup": full["wall_per_episode_s"] / srp["wall_per_episode_s"],
+        "srp_to_full_in_episode_wall": srp["mean_episode_wall_s"] / full["mean_episode_wall_s"],
+        "paper_speedup": 2.5}

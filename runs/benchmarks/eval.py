@@ -9,8 +9,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from craft_cli.evaluate import EvalConfig, evaluate
+from craft_ros.task import Init
 from craft_ros.types import Split
+from runs.evaluation import EvalConfig, evaluate
+from runs.pool import LocalPool
 
 
 def bench_eval(run: Path, trials: int, workers: int, objects: tuple[str, ...],
@@ -19,9 +21,9 @@ def bench_eval(run: Path, trials: int, workers: int, objects: tuple[str, ...],
     """One evaluation run in a temporary directory; its rate and breakdown."""
     with tempfile.TemporaryDirectory(prefix="craft-bench-eval-") as tmp:
         t0 = time.monotonic()
-        report = evaluate(EvalConfig(run=run, split=split, init="random", trials=trials,
+        report = evaluate(EvalConfig(run=run, split=split, init=Init.RANDOM, trials=trials,
                                      out=Path(tmp) / "eval", seed=seed, objects=objects,
-                                     workers=workers, max_trial_s=max_trial_s, bags=bags))
+                                     max_trial_s=max_trial_s, bags=bags), LocalPool(workers))
         wall = time.monotonic() - t0
     rows = report["trials"]
     trial_wall = [float(r["trial_wall_s"]) for r in rows if "trial_wall_s" in r]
