@@ -20,7 +20,9 @@ from craft_ros.geometry import Pose
 from craft_ros.grasp_planning import grasp_contacts
 from craft_ros.kinematics import fk_pose
 from craft_ros.motion import GraspRequest, GraspStatus, MotionState
-from craft_ros.planning import Limits, load_timing, plan_cartesian, smooth_time_parameterize
+from craft_ros.planning.cartesian import plan_cartesian
+from craft_ros.planning.options import Limits
+from craft_ros.planning.timing import load_timing, smooth_time_parameterize
 from msgs_py import contract as c
 from nodes.arm import ArmInterface
 from nodes.common import LoopNode, main_for, message_subscription, publish_message, publisher

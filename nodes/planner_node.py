@@ -29,17 +29,10 @@ from craft_ros.motion import (
     MotionState,
     MotionStatus,
 )
-from craft_ros.planning import (
-    Limits,
-    PlannerOptions,
-    Timing,
-    TimingInfo,
-    load_timing,
-    plan_cartesian,
-    plan_joint_path,
-    smooth_time_parameterize,
-    solve_goal,
-)
+from craft_ros.planning.cartesian import plan_cartesian
+from craft_ros.planning.joint_space import plan_joint_path, solve_goal
+from craft_ros.planning.options import Limits, PlannerOptions
+from craft_ros.planning.timing import Timing, TimingInfo, load_timing, smooth_time_parameterize
 from craft_ros.trajectory import JointTrajectory
 from msgs_py import contract as c
 from nodes.arm import ArmInterface
