@@ -1,4 +1,5 @@
-"""Fit the Panda's collision spheres (craft_ros.collision.LINK_SPHERES) to pybullet_data's meshes.
+"""Fit the Panda's collision spheres (craft_ros.panda_spheres.LINK_SPHERES) to pybullet_data's
+meshes.
 
 PyBullet collides each link with the convex hull of its ``franka_panda`` collision mesh. For
 every link this fits spheres that (1) together cover every mesh vertex, sampled mesh surface
@@ -11,7 +12,8 @@ the millimetre and each radius set to the smallest whole millimetre covering the
 assigned to it with PAD to spare, so rounding never opens a gap and points between targets
 stay covered (the selection keeps ROUNDING_SLACK in reserve for both).
 
-Deterministic (fixed seeds); `python -m sim_bridge.sphere_fit` prints the table as Python.
+Deterministic (fixed seeds); `python -m sim_bridge.sphere_fit` prints the table as Python, the
+literal of craft_ros/panda_spheres.py.
 """
 
 from __future__ import annotations
@@ -158,7 +160,7 @@ def protrusion(mesh: Mesh, spheres: FloatArray) -> float:
 
 
 def as_python(table: dict[str, FloatArray]) -> str:
-    """The table as the LINK_SPHERES literal of craft_ros/collision.py."""
+    """The table as the LINK_SPHERES literal of craft_ros/panda_spheres.py."""
     lines = ["LINK_SPHERES: dict[str, tuple[tuple[float, float, float, float], ...]] = {"]
     for link, spheres in table.items():
         lines.append(f'    "{link}": (')

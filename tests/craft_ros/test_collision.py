@@ -15,7 +15,6 @@ from pybullet_utils.bullet_client import BulletClient
 from craft_ros import kinematics as kin
 from craft_ros.collision import (
     FINGER_LINKS,
-    LINK_SPHERES,
     ROBOT_LINKS,
     SELF_COLLISION_PAIRS,
     Box,
@@ -25,6 +24,7 @@ from craft_ros.collision import (
     fingers_may_touch,
 )
 from craft_ros.geometry import Pose
+from craft_ros.panda_spheres import LINK_SPHERES
 from craft_ros.scene import HOME_Q
 from sim_bridge.sphere_fit import MESH_DIR, MESH_OF, load_obj
 

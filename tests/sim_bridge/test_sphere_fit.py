@@ -1,4 +1,4 @@
-"""The sphere-fitting script reproduces craft_ros.collision's table, within its tolerances."""
+"""The sphere-fitting script reproduces craft_ros.panda_spheres' table, within its tolerances."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import os
 import numpy as np
 import pytest
 
-from craft_ros.collision import LINK_SPHERES
+from craft_ros.panda_spheres import LINK_SPHERES
 from sim_bridge.sphere_fit import (
     MESH_DIR,
     MESH_OF,
@@ -25,7 +25,7 @@ def fitted() -> dict[str, np.ndarray]:
             for link, name in MESH_OF.items()}
 
 
-def test_the_script_prints_the_table_in_collision_py(fitted):
+def test_the_script_prints_the_table_in_panda_spheres_py(fitted):
     # Exactly: the table is the script's output (millimetres, deterministic seeds).
     assert {k: tuple(map(tuple, v)) for k, v in fitted.items()} == {
         k: v for k, v in LINK_SPHERES.items() if k in MESH_OF}
