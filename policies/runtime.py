@@ -36,21 +36,14 @@ class PolicyInputError(PolicyError, ValueError):
     """Policy.act was given inputs of the wrong shape or type."""
 
 
-def read_checkpoint(path: Path) -> dict[str, Any]:
-    """The checkpoint dictionary at path (a run directory means its best.pt)."""
-    path = Path(path)
-    if path.is_dir():
-        path = path / "best.pt"
-    if not path.exists():
-        raise CheckpointError(f"{path}: no such checkpoint")
-    try:
-        data = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # torch.load raises many types for a damaged file
-        reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise CheckpointError(f"{path}: not a readable checkpoint ({reason[:200]})") from None
-    if not isinstance(data, dict) or data.get("format") != CHECKPOINT_FORMAT:
-        raise CheckpointError(f"{path}: not a {CHECKPOINT_FORMAT} checkpoint")
-    missing = [k for k in REQUIRED if k not in data]
+def read_checkpoint(path: Path, fmt: str = CHECKPOINT_FORMAT,
+                    required: tuple[str, ...] = REQUIRED) -> dict[str, Any]:
+    """The checkpoint dictionary at path (a run directory means its best.pt), of format fmt
+    and holding the required keys (by default: a vision policy's)."""
+    path, data = _load(path)
+    if not isinstance(data, dict) or data.get("format") != fmt:
+        raise CheckpointError(f"{path}: not a {fmt} checkpoint")
+    missing = [k for k in required if k not in data]
     if missing:
         raise CheckpointError(f"{path}: checkpoint lacks {', '.join(missing)}")
     return data
@@ -215,7 +208,8 @@ def _load(path: Path | str) -> tuple[Path, Any]:
     try:
         return path, torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch.load raises many types for a damaged file
-        raise CheckpointError(f"{path}: not a readable checkpoint ({type(e).__name__})") from None
+        reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise CheckpointError(f"{path}: not a readable checkpoint ({reason[:200]})") from None
 
 
 def checkpoint_kind(path: Path | str) -> PolicyKind:
