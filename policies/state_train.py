@@ -36,26 +36,17 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 from torch.nn import functional
-from tqdm import tqdm
 
-from craft_ros.atomic import write_atomic, write_json_atomic
 from craft_ros.mixing.state_cache import StateCache, ensure_state_cache
 from craft_ros.mixing.states import StepConfig
-from policies.model import PolicyError
+from policies import training
+from policies.runtime import read_checkpoint
 from policies.state_policy import CONTINUOUS, StateBCPolicy, StatePolicyConfig
 from policies.tokenizer import PAD_ID, Tokenizer
+from policies.training import TrainError, TrainProgress
 
 STATE_FORMAT = "craft-state-policy/1"
-CHECKPOINTS = "checkpoints"
-LAST = "last.pt"
-BEST = "best.pt"
-TRAIN_JSON = "train.json"
-LOSS_PNG = "loss.png"
 STD_FLOOR = 1e-3
-
-
-class StateTrainError(PolicyError):
-    """Training cannot start or continue as asked; names the file or setting."""
 
 
 @dataclass(frozen=True)
@@ -78,18 +69,18 @@ class StateTrainConfig:
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.batch_size < 1 or not self.lr > 0:
-            raise StateTrainError(f"need steps >= 1, batch size >= 1, lr > 0, got {self.steps}, "
-                                  f"{self.batch_size}, {self.lr}")
+            raise TrainError(f"need steps >= 1, batch size >= 1, lr > 0, got {self.steps}, "
+                             f"{self.batch_size}, {self.lr}")
         if self.warmup < 0 or self.pos_noise_m < 0 or self.checkpoint_every < 1:
-            raise StateTrainError("need warmup >= 0, pos_noise_m >= 0, checkpoint_every >= 1")
+            raise TrainError("need warmup >= 0, pos_noise_m >= 0, checkpoint_every >= 1")
         if self.shift_m < 0 or not 0 <= self.shift_fraction <= 1 \
                 or not 0 <= self.word_dropout < 1:
-            raise StateTrainError("need shift_m >= 0, shift_fraction in [0, 1] and "
-                                  "word_dropout in [0, 1)")
+            raise TrainError("need shift_m >= 0, shift_fraction in [0, 1] and "
+                             "word_dropout in [0, 1)")
         if not 0 <= self.val_fraction < 0.5:
-            raise StateTrainError(f"val_fraction must be in [0, 0.5), got {self.val_fraction}")
+            raise TrainError(f"val_fraction must be in [0, 0.5), got {self.val_fraction}")
         if not 0 <= self.yaw_deg <= 180:
-            raise StateTrainError(f"yaw_deg must be in [0, 180], got {self.yaw_deg}")
+            raise TrainError(f"yaw_deg must be in [0, 180], got {self.yaw_deg}")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -102,20 +93,6 @@ def learning_rate(step: int, cfg: StateTrainConfig) -> float:
         return cfg.lr * (step + 1) / cfg.warmup
     frac = (step - cfg.warmup) / max(1, cfg.steps - cfg.warmup)
     return cfg.lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * min(frac, 1.0))))
-
-
-def _val_episodes(n: int, cfg: StateTrainConfig) -> set[int]:
-    if n < 2 or cfg.val_fraction == 0:
-        return set()
-    k = max(1, round(cfg.val_fraction * n))
-    rng = np.random.default_rng([cfg.seed, 991])
-    return {int(i) for i in rng.choice(n, min(k, n - 1), replace=False)}
-
-
-def _stats(x: NDArray[Any], axis: int) -> tuple[torch.Tensor, torch.Tensor]:
-    x64 = np.asarray(x, np.float64)
-    return (torch.tensor(x64.mean(axis=axis), dtype=torch.float32),
-            torch.tensor(np.maximum(x64.std(axis=axis), STD_FLOOR), dtype=torch.float32))
 
 
 class _Data:
@@ -202,13 +179,6 @@ def _relocate(obs: torch.Tensor, actions: torch.Tensor, mask: torch.Tensor,
     return obs, actions, mask & ~(pick[:, None] & lifted)
 
 
-def _save(path: Path, payload: dict[str, Any]) -> None:
-    try:
-        write_atomic(path, lambda f: torch.save(payload, f))
-    except OSError as e:
-        raise StateTrainError(f"{path}: cannot write checkpoint: {e.strerror}") from None
-
-
 @dataclass(frozen=True)
 class StateTrainResult:
     """Outcome of train_state."""
@@ -224,34 +194,30 @@ class StateTrainResult:
 def train_state(mix_dir: Path, out_dir: Path, cfg: StateTrainConfig,
                 step_config: StepConfig | None = None,
                 policy_config: StatePolicyConfig | None = None, resume: bool = False,
-                progress: Callable[[str], None] | None = None,
-                show_bar: bool = True, episode_store: Path | None = None) -> StateTrainResult:
-    """Train (or resume) a state policy on MIX for cfg.steps optimiser steps (episode_store:
-    see ensure_state_cache)."""
+                progress: TrainProgress | Callable[[str], None] | None = None,
+                episode_store: Path | None = None) -> StateTrainResult:
+    """Train (or resume) a state policy on MIX for cfg.steps optimiser steps (out_dir and
+    resume as for train(); episode_store: see ensure_state_cache)."""
     t_start = time.perf_counter()
-    say = progress or (lambda _l: None)
+    report = training.as_progress(progress)
     mix_dir, out_dir = Path(mix_dir), Path(out_dir)
-    last = out_dir / LAST
-    ckpt: dict[str, Any] | None = None
-    if resume and last.exists():
-        ckpt = torch.load(last, map_location="cpu", weights_only=True)
-        if ckpt.get("train_config") != cfg.to_dict():
-            raise StateTrainError(f"{last}: the run was started with other settings "
-                                  f"({ckpt.get('train_config')})")
-    elif out_dir.exists() and any(out_dir.iterdir()) and not resume:
-        raise StateTrainError(f"{out_dir}: exists already, refusing to overwrite a run "
-                              "(use --resume to continue it)")
+    last = out_dir / training.LAST
+    ckpt = read_checkpoint(last, STATE_FORMAT, ()) if training.check_out_dir(out_dir, resume) \
+        else None
+    if ckpt is not None and ckpt.get("train_config") != cfg.to_dict():
+        raise TrainError(f"{last}: the run was started with other settings "
+                         f"({ckpt.get('train_config')})")
     steps_cfg = StepConfig.from_dict(ckpt["step_config"]) if ckpt else (step_config or StepConfig())
-    cache = ensure_state_cache(mix_dir, steps_cfg, say, episode_store=episode_store)
+    cache = ensure_state_cache(mix_dir, steps_cfg, report.line, episode_store=episode_store)
     tokenizer = Tokenizer(ckpt["vocab"]) if ckpt else Tokenizer()
     episodes = cache.index["episodes"]
-    val = _val_episodes(len(episodes), cfg)
+    train_eps, val = training.split_episodes(len(episodes), cfg.seed, cfg.val_fraction)
     ep_of = np.asarray(cache["episode"], np.int64)
-    train_rows = np.flatnonzero(~np.isin(ep_of, list(val)))
-    val_rows = np.flatnonzero(np.isin(ep_of, list(val)))
+    train_rows = np.flatnonzero(~np.isin(ep_of, val))
+    val_rows = np.flatnonzero(np.isin(ep_of, val))
     data = _Data(cache, tokenizer, train_rows)
     if data.p is None:
-        raise StateTrainError(f"{mix_dir}: no training steps with labels")
+        raise TrainError(f"{mix_dir}: no training steps with labels")
     val_data = _Data(cache, tokenizer, val_rows) if len(val_rows) else None
     base = StatePolicyConfig.from_dict(ckpt["config"]) if ckpt else (
         policy_config or StatePolicyConfig())
@@ -260,8 +226,8 @@ def train_state(mix_dir: Path, out_dir: Path, cfg: StateTrainConfig,
     torch.manual_seed(cfg.seed)
     model = StateBCPolicy(pcfg)
     if ckpt is None:
-        om, os_ = _stats(data.obs.numpy(), 0)
-        am, as_ = _stats(data.actions.numpy()[..., :CONTINUOUS], 0)
+        om, os_ = training.normalisation(data.obs.numpy(), STD_FLOOR)
+        am, as_ = training.normalisation(data.actions.numpy()[..., :CONTINUOUS], STD_FLOOR)
         model.set_normalisation(om, os_, am, as_)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     start = 0
@@ -271,21 +237,18 @@ def train_state(mix_dir: Path, out_dir: Path, cfg: StateTrainConfig,
         opt.load_state_dict(ckpt["optimizer"])
         start = int(ckpt["step"])
         history = [list(map(float, h)) for h in ckpt["history"]]
-    say(f"train: {len(data)} steps from {len(episodes) - len(val)} episodes "
-        f"({len(val_rows)} validation steps from {len(val)}), {cfg.steps} optimiser steps, "
-        f"batch {cfg.batch_size}")
+    report.line(f"train: {len(data)} steps from {len(train_eps)} episodes "
+                f"({len(val_rows)} validation steps from {len(val)}), {cfg.steps} optimiser "
+                f"steps, batch {cfg.batch_size}")
     out_dir.mkdir(parents=True, exist_ok=True)
     meta = {"format": STATE_FORMAT, "kind": "state", "config": pcfg.to_dict(),
             "step_config": steps_cfg.to_dict(), "train_config": cfg.to_dict(),
             "vocab": list(tokenizer.vocab), "mix_dir": str(mix_dir.resolve()),
             "cache_key": cache.index["key"], "obs_fields": cache.index["obs_fields"]}
     running = float("nan")
-    bar = tqdm(total=cfg.steps, initial=start, desc="train", unit="step", disable=not show_bar,
-               leave=False)
     model.train()
     for step in range(start, cfg.steps):
-        g = torch.Generator().manual_seed(int(np.random.SeedSequence([cfg.seed, step])
-                                              .generate_state(1)[0]))
+        g = torch.Generator().manual_seed(training.stream_seeds(cfg.seed, step, 1)[0])
         idx = torch.multinomial(data.p, cfg.batch_size, replacement=True, generator=g)
         obs, acts = _perturb(data.obs[idx], data.actions[idx], cfg.pos_noise_m, g)
         obs, acts, mask = _relocate(obs, acts, data.mask[idx], data.pregrasp[idx], cfg, g)
@@ -295,37 +258,30 @@ def train_state(mix_dir: Path, out_dir: Path, cfg: StateTrainConfig,
         if cfg.word_dropout > 0:
             drop = torch.rand(tokens.shape, generator=g) < cfg.word_dropout
             tokens = tokens.masked_fill(drop, PAD_ID)
-        loss = _loss(model, obs, tokens, acts, mask)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-        opt.step()
-        lv = float(loss.detach())
+        lv = training.optimiser_step(model, opt, _loss(model, obs, tokens, acts, mask))
         running = lv if math.isnan(running) else 0.98 * running + 0.02 * lv
-        bar.update(1)
-        if (step + 1) % 50 == 0:
-            bar.set_postfix(loss=f"{running:.4f}")
         done = step + 1
+        report.batch("train", done, cfg.steps, running)
         if done % cfg.checkpoint_every == 0 or done == cfg.steps:
             vl = _evaluate(model, val_data)
             history.append([done, running, float("nan") if vl is None else vl])
-            payload = {**meta, "step": done, "model": model.state_dict(),
-                       "optimizer": opt.state_dict(), "history": history}
-            (out_dir / CHECKPOINTS).mkdir(exist_ok=True)
-            _save(out_dir / CHECKPOINTS / f"step_{done:06d}.pt", payload)
-            _save(last, payload)
-            say(f"step {done}/{cfg.steps}: train {running:.4f}"
-                + ("" if vl is None else f" val {vl:.4f}"))
-    bar.close()
-    final = torch.load(last, map_location="cpu", weights_only=True)
-    _save(out_dir / BEST, {k: v for k, v in final.items() if k != "optimizer"})
+            training.save_progress(out_dir, f"step_{done:06d}.pt", {
+                **meta, "step": done, "model": model.state_dict(),
+                "optimizer": opt.state_dict(), "history": history})
+            report.line(f"step {done}/{cfg.steps}: train {running:.4f}"
+                        + ("" if vl is None else f" val {vl:.4f}"))
+    final = read_checkpoint(last, STATE_FORMAT, ())
+    training.save_checkpoint(out_dir / training.BEST,
+                             {k: v for k, v in final.items() if k != "optimizer"})
     wall = time.perf_counter() - t_start
     vals = [h[2] for h in history if not math.isnan(h[2])]
-    write_json_atomic(out_dir / TRAIN_JSON, {
+    training.write_summary(out_dir, {
         **{k: v for k, v in meta.items() if k != "vocab"}, "history": history,
         "train_steps": len(data), "val_steps": len(val_rows), "wall_seconds": round(wall, 1),
         "checkpoint_rule": "final step"})
-    _plot(history, out_dir / LOSS_PNG)
+    training.plot_losses(out_dir / training.LOSS_PNG, [h[0] for h in history],
+                         [h[1] for h in history], [h[2] for h in history], "optimiser step",
+                         "masked L1 + BCE", train_label="train (running)")
     return StateTrainResult(out_dir, cfg.steps, history[-1][1] if history else float("nan"),
                             vals[-1] if vals else None, wall, len(data))
 
@@ -342,27 +298,3 @@ def _evaluate(model: StateBCPolicy, data: _Data | None) -> float | None:
                              data.mask[sl])) * len(data.obs[sl])
     model.train()
     return total / len(data)
-
-
-def _plot(history: list[list[float]], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    if not history:
-        return
-    h = np.array(history)
-    fig, ax = plt.subplots(figsize=(6, 3.6))
-    ax.plot(h[:, 0], h[:, 1], "o-", label="train (running)")
-    if np.isfinite(h[:, 2]).any():
-        ax.plot(h[:, 0], h[:, 2], "s-", label="validation")
-    ax.set_xlabel("optimiser step")
-    ax.set_ylabel("masked L1 + BCE")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    try:
-        write_atomic(path, lambda f: fig.savefig(f, format="png", dpi=100))
-    finally:
-        plt.close(fig)

@@ -1,106 +1,40 @@
 """Behaviour-cloning training on a mixture's cache: seeded, checkpointed per epoch, resumable.
 
-A run directory holds checkpoints/epoch_XXX.pt (one per epoch), last.pt, best.pt (lowest
-validation loss), train.json (losses, wall time, split) and loss.png. Validation is by episode
-(about 10%, at least one, seeded). The loss is smooth L1 on the normalised continuous action
-fields plus binary cross-entropy on the gripper. Every epoch reseeds from (seed, epoch), so a
-resumed run reproduces an uninterrupted one exactly.
+The run directory is policies/training.py's: checkpoints/epoch_XXX.pt (one per epoch), last.pt,
+best.pt (lowest validation loss), train.json (losses, wall time, split) and loss.png.
+Validation is by episode (training.split_episodes: about 10%, at least one, seeded). The loss
+is smooth L1 on the normalised continuous action fields plus binary cross-entropy on the
+gripper. Every epoch reseeds from (seed, epoch), so a resumed run reproduces an uninterrupted
+one exactly.
 """
 
 from __future__ import annotations
 
-import json
-import os
-import random
-import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Protocol, TextIO
+from typing import Any
 
 import numpy as np
 import torch
-from numpy.typing import NDArray
 from torch.nn import functional
 from torch.utils.data import DataLoader, RandomSampler, Sampler, Subset, WeightedRandomSampler
 
-from craft_ros.atomic import dump_json, write_text_atomic
 from craft_ros.mixing.cache import CacheConfig, open_cache
 from craft_ros.types import Stage
+from policies import training
 from policies.dataset import MixDataset, stage_sample_weights
-from policies.model import CONTINUOUS, BCPolicy, PolicyConfig, PolicyError, parameter_count
+from policies.model import CONTINUOUS, BCPolicy, PolicyConfig, parameter_count
 from policies.runtime import CHECKPOINT_FORMAT, read_checkpoint
 from policies.tokenizer import Tokenizer
+from policies.training import TrainError, TrainProgress
 
-CHECKPOINTS = "checkpoints"
-LAST = "last.pt"
-BEST = "best.pt"
-TRAIN_JSON = "train.json"
-LOSS_PNG = "loss.png"
 DEFAULTS: dict[str, Any] = {"seed": 0, "batch_size": 64, "lr": 1e-3}
 VAL_FRACTION = 0.1
 WEIGHT_DECAY = 1e-4
-GRAD_CLIP = 1.0
 ACTION_STD_FLOOR = 1e-4
 PROPRIO_STD_FLOOR = 1e-2
-
-
-class TrainError(PolicyError):
-    """Training cannot start or continue as asked; the message names the file or setting."""
-
-
-class TrainProgress(Protocol):
-    """Receives batch progress and per-epoch lines."""
-
-    def batch(self, epoch: int, epochs: int, done: int, total: int, loss: float) -> None:
-        """After each training batch (epoch is 1-based)."""
-
-    def line(self, text: str) -> None:
-        """A finished line (epoch summary, cache building, ...)."""
-
-
-class _Lines:
-    """Adapts a plain line callback to TrainProgress."""
-
-    def __init__(self, say: Callable[[str], None]) -> None:
-        self.say = say
-
-    def batch(self, epoch: int, epochs: int, done: int, total: int, loss: float) -> None:
-        """Batches are not reported."""
-
-    def line(self, text: str) -> None:
-        """Forward the line."""
-        self.say(text)
-
-
-class StderrProgress:
-    """A progress bar on a stream (stderr): redrawn in place on a terminal; otherwise only the
-    per-epoch lines are written."""
-
-    def __init__(self, stream: TextIO | None = None, width: int = 30) -> None:
-        self.stream = stream or sys.stderr
-        self.width = width
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self._last = 0.0
-
-    def batch(self, epoch: int, epochs: int, done: int, total: int, loss: float) -> None:
-        """Redraw the bar (terminals only, at most 10 times a second)."""
-        now = time.monotonic()
-        if not self.tty or (now - self._last < 0.1 and done < total):
-            return
-        self._last = now
-        filled = int(self.width * done / max(total, 1))
-        bar = "#" * filled + "-" * (self.width - filled)
-        self.stream.write(f"\repoch {epoch}/{epochs} [{bar}] {done}/{total} loss {loss:.4f}")
-        self.stream.flush()
-
-    def line(self, text: str) -> None:
-        """Write a line (clearing the bar first)."""
-        if self.tty:
-            self.stream.write("\r\033[K")
-        self.stream.write(text + "\n")
-        self.stream.flush()
 
 
 @dataclass(frozen=True)
@@ -119,25 +53,6 @@ class TrainResult:
     val_frames: int
 
 
-def split_episodes(n_episodes: int, seed: int,
-                   fraction: float = VAL_FRACTION) -> tuple[list[int], list[int]]:
-    """(train, val) episode indices: round(fraction * n) validation episodes, at least one,
-    drawn with the seed; at least one episode stays for training."""
-    if n_episodes < 2:
-        raise TrainError(f"need at least 2 episodes (one for validation), the mix has "
-                         f"{n_episodes}")
-    n_val = min(max(1, round(fraction * n_episodes)), n_episodes - 1)
-    rng = np.random.default_rng(seed)
-    val = sorted(int(i) for i in rng.choice(n_episodes, n_val, replace=False))
-    train = [i for i in range(n_episodes) if i not in set(val)]
-    return train, val
-
-
-def _epoch_seeds(seed: int, epoch: int) -> tuple[int, int, int]:
-    a, b, c = np.random.SeedSequence([seed, epoch]).generate_state(3)
-    return int(a), int(b), int(c)
-
-
 def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
     """Shift each (3, H, W) image by up to pad pixels (edges replicated)."""
     if pad <= 0:
@@ -150,90 +65,6 @@ def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> 
     idx = torch.arange(b)[:, None, None]
     return images.permute(0, 2, 3, 1)[idx, rows[:, :, None], cols[:, None, :]] \
         .permute(0, 3, 1, 2).contiguous()
-
-
-def _stats(x: NDArray[np.floating[Any]], floor: float) -> tuple[torch.Tensor, torch.Tensor]:
-    x64 = np.asarray(x, np.float64)
-    mean = x64.mean(axis=0)
-    std = np.maximum(x64.std(axis=0), floor)
-    return torch.tensor(mean, dtype=torch.float32), torch.tensor(std, dtype=torch.float32)
-
-
-def _rng_state() -> dict[str, Any]:
-    kind, keys, pos, has_gauss, cached = np.random.get_state(legacy=True)
-    return {"torch": torch.get_rng_state(),
-            "numpy": [kind, [int(k) for k in keys], int(pos), int(has_gauss), float(cached)],
-            "python": random.getstate()}
-
-
-def _set_rng_state(state: Mapping[str, Any]) -> None:
-    torch.set_rng_state(state["torch"])
-    kind, keys, pos, has_gauss, cached = state["numpy"]
-    np.random.set_state((kind, np.array(keys, np.uint32), pos, has_gauss, cached))
-    py = state["python"]
-    random.setstate((py[0], tuple(py[1]), py[2]))
-
-
-def _save_atomic(payload: dict[str, Any], path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "wb") as f:
-            torch.save(payload, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except OSError as e:
-        tmp.unlink(missing_ok=True)
-        raise TrainError(f"{path}: cannot write checkpoint: {e.strerror}") from None
-
-
-def plot_losses(train_loss: Sequence[float], val_loss: Sequence[float], path: Path,
-                title: str = "") -> None:
-    """Train and validation loss per epoch to a PNG (written atomically)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.ticker import MaxNLocator
-
-    epochs = list(range(1, len(train_loss) + 1))
-    fig, ax = plt.subplots(figsize=(6, 3.6))
-    ax.plot(epochs, train_loss, "o-", label="train")
-    ax.plot(epochs, val_loss, "s-", label="validation")
-    if val_loss:
-        best = int(np.argmin(val_loss))
-        ax.plot([best + 1], [val_loss[best]], "k*", markersize=12, label=f"best (epoch {best + 1})")
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("epoch")
-    ax.set_ylabel("loss (smooth L1 + BCE)")
-    ax.set_title(title, fontsize=9)
-    ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        fig.savefig(tmp, format="png", dpi=100)
-        os.replace(tmp, path)
-    except OSError as e:
-        tmp.unlink(missing_ok=True)
-        raise TrainError(f"{path}: cannot write plot: {e.strerror}") from None
-    finally:
-        plt.close(fig)
-
-
-def _check_out(out_dir: Path, resume: bool) -> bool:
-    """Whether to resume: a run with last.pt; a directory holding no checkpoint yet (a run
-    stopped in its first epoch) starts afresh."""
-    if resume:
-        if (out_dir / LAST).exists():
-            return True
-        if not out_dir.is_dir() or any(out_dir.rglob("*.pt")):
-            raise TrainError(f"{out_dir / LAST}: no run to resume")
-        return False
-    if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())):
-        raise TrainError(f"{out_dir}: exists already, refusing to overwrite a run "
-                         "(use --resume to continue it)")
-    return False
 
 
 def _settle(name: str, given: Any, stored: Any) -> Any:
@@ -269,16 +100,11 @@ def train(mix_dir: Path, out_dir: Path, epochs: int = 10, resume: bool = False,
     """
     t_session = time.perf_counter()
     mix_dir, out_dir = Path(mix_dir), Path(out_dir)
-    if progress is None:
-        report: TrainProgress = _Lines(lambda _line: None)
-    elif hasattr(progress, "batch") and hasattr(progress, "line"):
-        report = progress
-    else:
-        report = _Lines(progress)
+    report = training.as_progress(progress)
     if epochs < 1:
         raise TrainError(f"--epochs must be >= 1, got {epochs}")
-    resume = _check_out(out_dir, resume)
-    ckpt = read_checkpoint(out_dir / LAST) if resume else None
+    last = out_dir / training.LAST
+    ckpt = read_checkpoint(last) if training.check_out_dir(out_dir, resume) else None
     stored = ckpt["train"] if ckpt is not None else {}
     seed = int(_settle("seed", seed, stored.get("seed")))
     batch_size = int(_settle("batch_size", batch_size, stored.get("batch_size")))
@@ -301,9 +127,16 @@ def train(mix_dir: Path, out_dir: Path, epochs: int = 10, resume: bool = False,
     if ckpt is not None and ckpt["cache_key"] != index["key"]:
         raise TrainError(f"{mix_dir}: the mix's cache differs from the one {out_dir} was trained "
                          "on; start a new run")
-    train_eps, val_eps = split_episodes(len(index["episodes"]), seed)
-    frame_episode = np.asarray(cache["episode"])
+    n_episodes = len(index["episodes"])
+    # On resume, the run's own split (it may predate the shared rule).
+    val_eps = [int(i) for i in stored.get("val_episode_index", [])] or \
+        training.split_episodes(n_episodes, seed, VAL_FRACTION)[1]
+    if not val_eps:
+        raise TrainError(f"need at least 2 episodes (one for validation), the mix has "
+                         f"{n_episodes}")
     val_set = set(val_eps)
+    train_eps = [i for i in range(n_episodes) if i not in val_set]
+    frame_episode = np.asarray(cache["episode"])
     train_pos = [i for i, f in enumerate(train_ds.indices) if int(frame_episode[f]) not in val_set]
     val_pos = [i for i, f in enumerate(val_ds.indices) if int(frame_episode[f]) in val_set]
     train_frames = train_ds.indices[train_pos]
@@ -317,13 +150,14 @@ def train(mix_dir: Path, out_dir: Path, epochs: int = 10, resume: bool = False,
     if ckpt is not None and config is not None and \
             replace(config, image_size=cfg.image_size, chunk=cfg.chunk,
                     vocab_size=cfg.vocab_size) != cfg:
-        raise TrainError(f"the policy config differs from the resumed run's ({out_dir / LAST})")
+        raise TrainError(f"the policy config differs from the resumed run's ({last})")
     torch.manual_seed(seed)
     model = BCPolicy(cfg)
     if ckpt is None:
-        pm, ps = _stats(np.asarray(cache["proprio"])[train_frames], PROPRIO_STD_FLOOR)
+        pm, ps = training.normalisation(np.asarray(cache["proprio"])[train_frames],
+                               PROPRIO_STD_FLOOR)
         acts = np.asarray(cache["actions"])[train_frames][..., :CONTINUOUS].reshape(-1, CONTINUOUS)
-        am, as_ = _stats(acts, ACTION_STD_FLOOR)
+        am, as_ = training.normalisation(acts, ACTION_STD_FLOOR)
         model.set_normalisation(pm, ps, am, as_)
     optimizer = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=WEIGHT_DECAY)
     history: dict[str, list[float]] = {"train_loss": [], "val_loss": [], "epoch_seconds": []}
@@ -333,8 +167,8 @@ def train(mix_dir: Path, out_dir: Path, epochs: int = 10, resume: bool = False,
             model.load_state_dict(ckpt["model"])
             optimizer.load_state_dict(ckpt["optimizer"])
         except (RuntimeError, ValueError, KeyError) as e:
-            raise TrainError(f"{out_dir / LAST}: cannot restore the run: {e}") from None
-        _set_rng_state(ckpt["rng"])
+            raise TrainError(f"{last}: cannot restore the run: {e}") from None
+        training.set_rng_state(ckpt["rng"])
         history = {k: [float(v) for v in ckpt["history"][k]] for k in history}
         start, wall_before = int(ckpt["epoch"]), float(ckpt["wall_seconds"])
         best_epoch, best_val = int(ckpt["best_epoch"]), float(ckpt["best_val_loss"])
@@ -365,7 +199,6 @@ def train(mix_dir: Path, out_dir: Path, epochs: int = 10, resume: bool = False,
     if start >= epochs:
         report.line(f"train: {out_dir} has {start} epoch(s) already (asked for {epochs})")
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / CHECKPOINTS).mkdir(exist_ok=True)
     token_cache: dict[str, list[int]] = {}
 
     def tokens_of(texts: Sequence[str]) -> torch.Tensor:
@@ -380,7 +213,7 @@ def train(mix_dir: Path, out_dir: Path, epochs: int = 10, resume: bool = False,
 
     for epoch in range(start + 1, epochs + 1):
         t0 = time.perf_counter()
-        s_sampler, s_torch, s_aug = _epoch_seeds(seed, epoch)
+        s_sampler, s_torch, s_aug = training.stream_seeds(seed, epoch, 3)
         torch.manual_seed(s_torch)
         sampler: Sampler[int]
         if weights_np is not None:
@@ -398,14 +231,10 @@ def train(mix_dir: Path, out_dir: Path, epochs: int = 10, resume: bool = False,
             table = random_shift(batch["table"], shift_px, g_aug)
             wrist = random_shift(batch["wrist"], shift_px, g_aug)
             loss = _batch_loss(model, batch, tokens_of(batch["instruction"]), table, wrist)
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), GRAD_CLIP)
-            optimizer.step()
             n = len(batch["instruction"])
-            total += float(loss.detach()) * n
+            total += training.optimiser_step(model, optimizer, loss) * n
             count += n
-            report.batch(epoch, epochs, k + 1, n_batches, total / count)
+            report.batch(f"epoch {epoch}/{epochs}", k + 1, n_batches, total / count)
         train_loss = total / max(count, 1)
         val_loss = evaluate(model, val_subset, max(batch_size, 128), tokens_of)
         dt = time.perf_counter() - t0
@@ -417,8 +246,8 @@ def train(mix_dir: Path, out_dir: Path, epochs: int = 10, resume: bool = False,
         wall = wall_before + time.perf_counter() - t_session
         payload = {
             "format": CHECKPOINT_FORMAT, "epoch": epoch, "model": model.state_dict(),
-            "optimizer": optimizer.state_dict(), "rng": _rng_state(), "config": cfg.to_dict(),
-            "vocab": list(tokenizer.vocab), "normalisation": {
+            "optimizer": optimizer.state_dict(), "rng": training.rng_state(),
+            "config": cfg.to_dict(), "vocab": list(tokenizer.vocab), "normalisation": {
                 "proprio_mean": model.proprio_mean.tolist(),
                 "proprio_std": model.proprio_std.tolist(),
                 "action_mean": model.action_mean.tolist(),
@@ -429,14 +258,15 @@ def train(mix_dir: Path, out_dir: Path, epochs: int = 10, resume: bool = False,
             "history": history, "train_loss": train_loss, "val_loss": val_loss,
             "best_epoch": best_epoch, "best_val_loss": best_val, "wall_seconds": wall,
         }
-        _save_atomic(payload, out_dir / CHECKPOINTS / f"epoch_{epoch:03d}.pt")
-        _save_atomic(payload, out_dir / LAST)
+        training.save_progress(out_dir, f"epoch_{epoch:03d}.pt", payload)
         if best_epoch == epoch:
-            _save_atomic(payload, out_dir / BEST)
+            training.save_checkpoint(out_dir / training.BEST, payload)
         _write_summary(out_dir, history, best_epoch, best_val, wall, n_params, cfg, meta,
                        index["config"])
-        plot_losses(history["train_loss"], history["val_loss"], out_dir / LOSS_PNG,
-                    title=f"{mix_dir.name} -> {out_dir.name}")
+        training.plot_losses(out_dir / training.LOSS_PNG, range(1, len(history["train_loss"]) + 1),
+                    history["train_loss"], history["val_loss"], "epoch",
+                    "loss (smooth L1 + BCE)", title=f"{mix_dir.name} -> {out_dir.name}",
+                    mark_best=True)
         report.line(f"epoch {epoch}/{epochs}: train {train_loss:.4f} val {val_loss:.4f} "
                     f"({dt:.1f} s){' *best' if best_epoch == epoch else ''}")
     wall = wall_before + time.perf_counter() - t_session
@@ -467,14 +297,10 @@ def evaluate(model: BCPolicy, data: Subset[dict[str, Any]], batch_size: int,
 def _write_summary(out_dir: Path, history: dict[str, list[float]], best_epoch: int,
                    best_val: float, wall: float, n_params: int, cfg: PolicyConfig,
                    meta: dict[str, Any], cache_config: dict[str, Any]) -> None:
-    summary = {
+    training.write_summary(out_dir, {
         "epochs": len(history["train_loss"]), "train_loss": history["train_loss"],
         "val_loss": history["val_loss"], "epoch_seconds": history["epoch_seconds"],
         "best_epoch": best_epoch, "best_val_loss": best_val, "wall_seconds": wall,
         "parameters": n_params, "config": cfg.to_dict(), "cache_config": cache_config,
         "torch_threads": torch.get_num_threads(), **meta,
-    }
-    try:
-        write_text_atomic(out_dir / TRAIN_JSON, dump_json(json.loads(json.dumps(summary))))
-    except OSError as e:
-        raise TrainError(f"{out_dir / TRAIN_JSON}: cannot write: {e.strerror}") from None
+    })

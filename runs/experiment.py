@@ -253,7 +253,7 @@ def run_experiment(config: ExperimentConfig, out: Path, pool: WorkerPool,
                                                  val_fraction=config.val_fraction),
                                 StepConfig(srp_tail_min=config.srp_tail_min),
                                 resume=run_dir.exists(), progress=lambda line: _log(echo, line),
-                                show_bar=False, episode_store=store)
+                                episode_store=store)
                 else:
                     train(mix_dir, run_dir, epochs=config.epochs, resume=run_dir.exists(),
                           seed=seed, batch_size=config.batch_size, lr=config.lr)

@@ -50,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
     """Train and print the final losses."""
     # torch is imported here, not when the parser is built: every other command starts
     # without it (seconds per `craft` run).
-    from policies.train import BEST, LOSS_PNG, TRAIN_JSON, StderrProgress, TrainError, train
+    from policies.train import train
+    from policies.training import BEST, LOSS_PNG, TRAIN_JSON, StderrProgress, TrainError
 
     if args.threads is not None:
         if args.threads < 1:
@@ -74,21 +75,19 @@ def run(args: argparse.Namespace) -> int:
 
 def run_state(args: argparse.Namespace) -> int:
     """Train the state + detection policy."""
-    import sys
-
     from craft_ros.mixing.states import StepConfig
     from policies.state_train import StateTrainConfig, train_state
+    from policies.training import BEST, LOSS_PNG, TRAIN_JSON, StderrProgress
 
     cfg = StateTrainConfig(steps=args.steps, seed=args.seed or 0,
                            batch_size=args.batch_size or 256, lr=args.lr or 1e-3,
                            shift_m=args.shift_m, yaw_deg=args.yaw_deg,
                            val_fraction=args.val_fraction)
     result = train_state(args.mix, args.out, cfg, StepConfig(srp_tail_min=args.srp_tail_min),
-                         resume=args.resume,
-                         progress=lambda line: print(line, file=sys.stderr, flush=True))
+                         resume=args.resume, progress=StderrProgress())
     val = "-" if result.val_loss is None else f"{result.val_loss:.4f}"
     print(f"trained {result.steps} steps in {result.wall_seconds:.1f} s on {result.train_steps} "
           f"policy steps: train loss {result.train_loss:.4f}, val loss {val}")
-    print(f"wrote {args.out / 'best.pt'} (the final step), {args.out / 'train.json'}, "
-          f"{args.out / 'loss.png'}")
+    print(f"wrote {args.out / BEST} (the final step), {args.out / TRAIN_JSON}, "
+          f"{args.out / LOSS_PNG}")
     return 0

@@ -12,7 +12,8 @@ import torch
 from craft_ros.mixing.states import chunk_labels
 from craft_ros.observation import state_observation
 from craft_ros.rotations import quat_to_matrix, rotvec_to_matrix, rpy_to_quat
-from policies.state_train import StateTrainConfig, StateTrainError, _relocate
+from policies.state_train import StateTrainConfig, _relocate
+from policies.training import TrainError
 
 CHUNK = 6
 
@@ -96,5 +97,5 @@ def test_labels_past_the_close_are_masked_in_moved_samples_only():
 
 
 def test_yaw_range_is_validated():
-    with pytest.raises(StateTrainError, match=r"yaw_deg must be in \[0, 180\], got 200"):
+    with pytest.raises(TrainError, match=r"yaw_deg must be in \[0, 180\], got 200"):
         StateTrainConfig(yaw_deg=200)

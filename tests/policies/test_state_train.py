@@ -25,7 +25,8 @@ from policies.runtime import (
     checkpoint_kind,
     load_state_policy,
 )
-from policies.state_train import StateTrainConfig, StateTrainError, train_state
+from policies.state_train import StateTrainConfig, train_state
+from policies.training import TrainError
 from tests.conftest import craft_inprocess
 from tests.craft_ros.mixing.bagmaker import move_bags, running
 
@@ -73,31 +74,31 @@ def test_state_cache_runs_the_detector_and_labels_steps(mix: Path) -> None:
 
 
 def test_training_is_seeded_and_refuses_to_overwrite(mix: Path, tmp_path: Path) -> None:
-    full = train_state(mix, tmp_path / "full", CFG, STEPS, show_bar=False)
+    full = train_state(mix, tmp_path / "full", CFG, STEPS)
     assert full.steps == 40
     assert (tmp_path / "full" / "loss.png").read_bytes()[:4] == b"\x89PNG"
     again = tmp_path / "again"
-    train_state(mix, again, CFG, STEPS, show_bar=False)
+    train_state(mix, again, CFG, STEPS)
     a = torch.load(tmp_path / "full" / "best.pt", weights_only=True)["model"]
     b = torch.load(again / "best.pt", weights_only=True)["model"]
     assert all(torch.equal(a[k], b[k]) for k in a)  # same seed, same batches, same weights
-    with pytest.raises(StateTrainError, match="refusing to overwrite"):
-        train_state(mix, tmp_path / "full", CFG, STEPS, show_bar=False)
-    with pytest.raises(StateTrainError, match="other settings"):
+    with pytest.raises(TrainError, match="refusing to overwrite"):
+        train_state(mix, tmp_path / "full", CFG, STEPS)
+    with pytest.raises(TrainError, match="other settings"):
         train_state(mix, tmp_path / "full", StateTrainConfig(**{**CFG.to_dict(), "lr": 0.5}),
-                    STEPS, resume=True, show_bar=False)
+                    STEPS, resume=True)
 
 
 def test_resume_from_a_mid_run_checkpoint_matches(mix: Path, tmp_path: Path) -> None:
     ref = tmp_path / "ref"
-    train_state(mix, ref, CFG, STEPS, show_bar=False)
+    train_state(mix, ref, CFG, STEPS)
     assert sorted(p.name for p in (ref / "checkpoints").iterdir()) == [
         "step_000020.pt", "step_000040.pt"]
     # A run that stopped after its step-20 checkpoint, resumed.
     cut = tmp_path / "cut"
     cut.mkdir()
     shutil.copy(ref / "checkpoints" / "step_000020.pt", cut / "last.pt")
-    train_state(mix, cut, CFG, STEPS, resume=True, show_bar=False)
+    train_state(mix, cut, CFG, STEPS, resume=True)
     a = torch.load(ref / "best.pt", weights_only=True)["model"]
     b = torch.load(cut / "best.pt", weights_only=True)["model"]
     assert all(torch.equal(a[k], b[k]) for k in a)

@@ -22,7 +22,8 @@ from craft_ros.types import Stage
 from launch_py.graphs import record_graph
 from policies.model import PolicyConfig
 from policies.runtime import CheckpointError, PolicyInputError, load_policy, read_checkpoint
-from policies.train import StderrProgress, TrainError, train
+from policies.train import train
+from policies.training import StderrProgress, TrainError
 from tests.conftest import craft_inprocess
 from tests.craft_ros.mixing.bagmaker import move_bags, running
 
