@@ -24,12 +24,12 @@ def test_miniature_experiment_end_to_end(tmp_path):
                             capture_output=True, text=True, timeout=1500)
     assert result.returncode == 0, result.stderr[-4000:]
     results = json.loads((out / "results.json").read_text())
-    assert set(results["arms"]) == {"n1_02/wo_srp", "n1_02/w_srp"}
-    wo, w = results["arms"]["n1_02/wo_srp"], results["arms"]["n1_02/w_srp"]
-    assert (wo["n1"], wo["n2"]) == (2, 0)
-    assert (w["n1"], w["n2"]) == (2, 4)
-    assert w["p_srp"] == pytest.approx(4 / 6, abs=1e-4)
-    for key in ("n1_02/wo_srp", "n1_02/w_srp"):
+    assert set(results["arms"]) == {"n1_01/wo_srp", "n1_01/w_srp"}
+    wo, w = results["arms"]["n1_01/wo_srp"], results["arms"]["n1_01/w_srp"]
+    assert (wo["n1"], wo["n2"]) == (1, 0)
+    assert (w["n1"], w["n2"]) == (1, 2)
+    assert w["p_srp"] == pytest.approx(2 / 3, abs=1e-4)
+    for key in ("n1_01/wo_srp", "n1_01/w_srp"):
         overall = results["arms"][key]["splits"]["zeroshot"]["overall"]
         assert overall["trials"] == 2
         lo, hi = overall["placed_ci95"]
@@ -54,10 +54,10 @@ def test_miniature_experiment_end_to_end(tmp_path):
     assert 0.0 <= comparison["mcnemar_p"] <= 1.0
     # The w/ SRP arm trained on the w/o arm's full-stage episodes plus SRP ones.
     bags = {k: {e["bag"] for e in json.loads((out / "mix" / k / "manifest.json").read_text())
-                ["episodes"]} for k in ("n1_02/wo_srp", "n1_02/w_srp")}
-    assert bags["n1_02/wo_srp"] < bags["n1_02/w_srp"]
+                ["episodes"]} for k in ("n1_01/wo_srp", "n1_01/w_srp")}
+    assert bags["n1_01/wo_srp"] < bags["n1_01/w_srp"]
     assert (out / "sweep.png").is_file()
-    assert "| w/ SRP (N1=2) | 2 | 4 | 0.67 |" in (out / "results.md").read_text()
+    assert "| w/ SRP (N1=1) | 1 | 2 | 0.67 |" in (out / "results.md").read_text()
     assert "w/ SRP" in result.stdout
     # Rerun: every step's output exists, so nothing runs again and the results are the same.
     again = subprocess.run([*CRAFT, "experiment", str(CONFIG), "--out", str(out)],

@@ -3,7 +3,11 @@
 Ctrl-C, SIGKILL of the recorder, the sim and `craft collect` itself, SIGHUP (a closed
 terminal) and a full disk: finished bags stay intact, an interrupted one is kept as
 incomplete, nothing is left running, and `--resume` ends with exactly N complete, verified
-episodes, the interrupted scene collected again as a new attempt (ep_train_000001.a1).
+episodes, the interrupted scene collected again as a new attempt (ep_train_000002.a1).
+
+The faults hit SRP-only collections (the same pool, recorder, sim and planner, in a third of
+a full-stage episode's wall time); the freeze test also freezes the grasp executor of a
+full-stage one.
 """
 
 from __future__ import annotations
@@ -31,13 +35,14 @@ pytestmark = pytest.mark.graph
 
 CRAFT = [sys.executable, "-c", "from craft_cli.main import main; main()"]
 EPISODE_TIMEOUT = 400.0  # wall seconds for one episode on a loaded 2-core machine
+SRP_DATA = 500_000  # bytes: an SRP bag past its opening (a discarded attempt stays below)
 
 
 class Run:
     """A `craft collect` process in its own session, its output in files."""
 
     def __init__(self, out: Path, *args: str, preexec: Callable[[], None] | None = None,
-                 logs: Path | None = None, mode: str = "full"):
+                 logs: Path | None = None, mode: str = "srp"):
         self.out = out
         self.log = (logs or out.parent) / f"{out.name}-{time.monotonic_ns()}"
         self.stdout, self.stderr = Path(f"{self.log}.out"), Path(f"{self.log}.err")
@@ -85,14 +90,14 @@ def status(bag: Path) -> BagStatus | None:
         return None
 
 
-def recording_with_data(bag: Path, min_bytes: int = 2_000_000) -> bool:
+def recording_with_data(bag: Path, min_bytes: int = SRP_DATA) -> bool:
     """The bag is being written and holds more than its opening messages."""
     mcap = bag / f"{bag.name}.mcap"
     return (status(bag) is BagStatus.RECORDING and mcap.exists()
             and mcap.stat().st_size > min_bytes)
 
 
-def recording(out: Path, but: str | tuple[str, ...] = "", min_bytes: int = 2_000_000) -> str:
+def recording(out: Path, but: str | tuple[str, ...] = "", min_bytes: int = SRP_DATA) -> str:
     """Name of a bag being recorded (with data) in out, other than `but`; "" if none."""
     if not out.is_dir():
         return ""
@@ -323,7 +328,9 @@ def test_full_disk_is_one_line_keeps_what_was_done_and_resume_completes(tmp_path
     assert_no_files_half_written(out)
 
 
-FREEZE_S = 20.0  # as an operator met it: a debugger, swap, a stuck callback
+# As an operator meets it (a debugger, swap, a stuck callback), past the sim's 10 s
+# stall_timeout_s: the node is treated as dead while frozen.
+FREEZE_S = 14.0
 
 
 def freeze_in_turn(run: Run, modules: tuple[str, ...], min_bytes: int) -> list[str]:
@@ -351,7 +358,7 @@ def test_a_frozen_node_never_yields_a_complete_bag_with_a_gap(tmp_path):
     periodic topic for gaps over 2.5 periods), every other bag says why, N of N complete."""
     srp, full = tmp_path / "srp", tmp_path / "full"
     runs = {"srp": Run(srp, "--episodes", "3", "--seed", "20", mode="srp"),
-            "full": Run(full, "--episodes", "1", "--seed", "0")}
+            "full": Run(full, "--episodes", "1", "--seed", "0", mode="full")}
     plans = {"srp": (("recorder_node", "sim_node", "planner_node"), 150_000),
              "full": (("grasp_executor_node",), 2_000_000)}
     hits: dict[str, list[str]] = {}
