@@ -242,7 +242,8 @@ def opening_summary(body: dict[str, Any], start_ns: int) -> EpisodeSummary:
     body is not an episode."""
     info = {**dict(body.get("info") or {}), "recorder_pid": os.getpid(),
             "host": socket.gethostname()}
-    return EpisodeSummary.from_dict({**body, "start_ns": start_ns, "status": "recording",
+    return EpisodeSummary.from_dict({**body, "start_ns": start_ns,
+                                     "status": BagStatus.RECORDING.value,
                                      "info": info})
 
 

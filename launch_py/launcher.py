@@ -25,6 +25,7 @@ from pathlib import Path
 from types import FrameType
 from typing import IO, TextIO
 
+from craft_ros.errors import NodeExit
 from launch_py.description import LaunchDescription, NodeSpec, OnExit
 from launch_py.domains import DomainLease, graph_environment, lease_domain
 from launch_py.errors import LaunchError
@@ -175,7 +176,8 @@ class Launcher:
             self._report(f"node {proc.spec.fqn} ({proc.spec.module}) exited with code {code}; "
                          f"last lines:\n    {tail}")
             policy = proc.spec.on_exit
-            if policy is OnExit.RESTART and proc.restarts < proc.spec.max_restarts and code != 2:
+            restartable = code != NodeExit.CONFIG and proc.restarts < proc.spec.max_restarts
+            if policy is OnExit.RESTART and restartable:
                 self._report(f"restarting {proc.spec.fqn} "
                              f"({proc.restarts + 1}/{proc.spec.max_restarts})")
                 self.processes[name] = self._spawn(proc.spec, proc.restarts + 1)
@@ -184,9 +186,9 @@ class Launcher:
             else:
                 self.failure = NodeFailure(proc.spec.name, code,
                                            proc.tail[-1] if proc.tail else "")
-                if code == 2:
+                if code == NodeExit.CONFIG:
                     return ExitReason.CONFIG
-                return ExitReason.CLEAN if code == 0 else ExitReason.NODE_FAILED
+                return ExitReason.CLEAN if code == NodeExit.OK else ExitReason.NODE_FAILED
         return None
 
     def wait(self, timeout: float | None = None,
@@ -266,7 +268,8 @@ def run_until_signal(launcher: Launcher) -> ExitReason:
             signal.signal(s, h)
     if reason is ExitReason.INTERRUPTED:
         codes = {n: p.popen.returncode for n, p in launcher.processes.items()}
-        bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT, 130)}
+        clean = (NodeExit.OK, -signal.SIGINT, NodeExit.INTERRUPTED)
+        bad = {n: c for n, c in codes.items() if c not in clean}
         if bad:
             launcher._report(f"nodes did not exit cleanly: {bad}")
             return ExitReason.NODE_FAILED

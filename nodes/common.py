@@ -21,7 +21,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from craft_ros.codec import CodecError, Message
-from craft_ros.errors import ConfigError, CraftError
+from craft_ros.errors import ConfigError, CraftError, NodeExit
 from msgs_py.contract import Durability, QoS, Reliability, Topic
 from msgs_py.messages import msg_class
 
@@ -150,13 +150,9 @@ class NodeTimeoutError(CraftError):
 
 
 class FatalNodeError(CraftError):
-    """An error no restart of the graph can fix (the node exits with EXIT_FATAL)."""
+    """An error no restart of the graph can fix (the node exits with NodeExit.FATAL)."""
 
 
-EXIT_CONFIG = 2  # bad parameters: nothing ran
-EXIT_FATAL = 3  # FatalNodeError: e.g. the recorder cannot write
-EXIT_ORPHANED = 4  # the launcher died and the node did not stop on SIGINT in time
-EXIT_STALLED = 5  # StalledNodeError: another node stopped answering; restart the graph
 
 
 class StalledNodeError(CraftError):
@@ -223,7 +219,7 @@ def watch_parent(grace_s: float = 5.0, period_s: float = 0.5) -> None:
         time.sleep(grace_s)
         print("error: launcher gone and the node did not stop; exiting", file=sys.stderr,
               flush=True)
-        os._exit(EXIT_ORPHANED)
+        os._exit(NodeExit.ORPHANED)
 
     threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
 
@@ -231,9 +227,9 @@ def watch_parent(grace_s: float = 5.0, period_s: float = 0.5) -> None:
 def main_for(make_node: Callable[[], Node], name: str, args: list[str] | None = None) -> int:
     """Standard node main: init, build, spin, shut down.
 
-    Errors a user or the machine causes end in one line, never a traceback: config errors
-    exit EXIT_CONFIG, FatalNodeError EXIT_FATAL, StalledNodeError EXIT_STALLED, any other
-    CraftError 1.
+    Errors a user or the machine causes end in one line, never a traceback, with their
+    NodeExit: a ConfigError CONFIG, FatalNodeError FATAL, StalledNodeError STALLED, any other
+    CraftError ERROR.
     """
     watch_parent()
     rclpy.init(args=args)
@@ -243,7 +239,7 @@ def main_for(make_node: Callable[[], Node], name: str, args: list[str] | None = 
             node = make_node()
         except ConfigError as e:
             print(f"error: {name}: {e}", file=sys.stderr, flush=True)
-            return EXIT_CONFIG
+            return NodeExit.CONFIG
         # Constructed: every subscription exists. Tests wait on this line, not on sleeps.
         topics = {sub.topic_name for sub in node.subscriptions}
         node.get_logger().info(f"{UP_MARK} {len(topics)} topics")
@@ -257,8 +253,8 @@ def main_for(make_node: Callable[[], Node], name: str, args: list[str] | None = 
     except CraftError as e:
         print(f"error: {name}: {e}", file=sys.stderr, flush=True)
         if isinstance(e, StalledNodeError):
-            return EXIT_STALLED
-        return EXIT_FATAL if isinstance(e, FatalNodeError) else 1
+            return NodeExit.STALLED
+        return NodeExit.FATAL if isinstance(e, FatalNodeError) else NodeExit.ERROR
     finally:
         # Shutting down (a recorder closing its bag) must not be cut short by another Ctrl-C;
         # SIGTERM and SIGKILL from the launcher still end a node that hangs here.

@@ -224,8 +224,7 @@ def checkpoint_kind(path: Path | str) -> PolicyKind:
 
 def load_state_policy(path: Path | str, threads: int | None = 1) -> StatePolicy:
     """Load a state-policy checkpoint (file or run directory = its best.pt)."""
-    from policies.state_policy import StateBCPolicy, StatePolicyConfig
-    from policies.state_train import STATE_FORMAT
+    from policies.state_policy import STATE_FORMAT, StateBCPolicy, StatePolicyConfig
 
     path, data = _load(path)
     if not isinstance(data, dict) or data.get("format") != STATE_FORMAT:

@@ -20,6 +20,7 @@ from craft_ros.observation import OBS_DIM
 from policies.model import PolicyError
 from policies.tokenizer import PAD_ID, default_vocab
 
+STATE_FORMAT = "craft-state-policy/1"  # the checkpoint format of a state policy
 CONTINUOUS = ACTION_DIM - 1
 
 

@@ -41,11 +41,10 @@ from craft_ros.mixing.state_cache import StateCache, ensure_state_cache
 from craft_ros.mixing.states import StepConfig
 from policies import training
 from policies.runtime import read_checkpoint
-from policies.state_policy import CONTINUOUS, StateBCPolicy, StatePolicyConfig
+from policies.state_policy import CONTINUOUS, STATE_FORMAT, StateBCPolicy, StatePolicyConfig
 from policies.tokenizer import PAD_ID, Tokenizer
 from policies.training import TrainError, TrainProgress
 
-STATE_FORMAT = "craft-state-policy/1"
 STD_FLOOR = 1e-3
 
 

@@ -11,6 +11,7 @@ from typing import Any, TextIO
 from craft_ros.atomic import write_json_atomic
 from craft_ros.bags.layout import list_bags
 from craft_ros.catalog import ObjectSet, objects_in, resolve_objects
+from craft_ros.episode import BagStatus
 from craft_ros.errors import ConfigError
 from craft_ros.evaluation import summarize_trials
 from craft_ros.task import EvaluatorConfig, Init
@@ -94,7 +95,7 @@ class EvalJob:
         return self.config.trials
 
     def rows(self) -> list[Row]:
-        return [{**r, "status": "complete"} for r in read_results(self.results)]
+        return [{**r, "status": BagStatus.COMPLETE.value} for r in read_results(self.results)]
 
     def shards(self, workers: int) -> list[Shard]:
         n = min(workers, self.config.trials)

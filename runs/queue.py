@@ -6,9 +6,9 @@ Pure Python: the Ray pool wraps it in an actor; tests drive it directly.
 from __future__ import annotations
 
 from collections import Counter, deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from enum import Enum
 from pathlib import Path
-from typing import Any
 
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import append_index, read_sidecar
@@ -35,6 +35,37 @@ class QueuePlan:
     results: Path | None = None  # an evaluation: a trial is done once its row is there
 
 
+class Answer(Enum):
+    """What a lease tells a worker."""
+
+    RUN = "run"  # run this seed's scene
+    WAIT = "wait"  # nothing now: others may fail and hand their scenes back, ask again
+    DONE = "done"  # no more scenes
+
+
+@dataclass(frozen=True)
+class Lease:
+    """The queue's answer to a worker's ask."""
+
+    answer: Answer
+    seed: int = 0
+    attempt: int = 0
+    complete: bool = False  # the scene the worker finished before asking gave an episode
+
+
+@dataclass(frozen=True)
+class QueueState:
+    """Progress of the queue, for the head."""
+
+    done: int
+    need: int
+    skipped: int  # scenes that gave no episode (no feasible grasp, discarded)
+    requeued: int  # scenes handed back by lost workers
+    per_node: dict[str, int]
+    in_flight: dict[int, int]  # worker -> seed
+    finished: bool  # nothing is left to hand out
+
+
 class SeedQueue:
     """The one queue of a run: leases seeds to workers, takes them back from lost ones."""
 
@@ -51,11 +82,10 @@ class SeedQueue:
         self.indexed = {str(r.get("bag")) for r in read_index(plan.out)}
 
     # called by workers
-    def ask(self, worker: int, node: str) -> dict[str, Any]:
-        """The worker finished its scene (if it had one): its next lease, {"wait": True} or
-        {"done": True}; "complete" says whether the finished scene gave an episode."""
+    def ask(self, worker: int, node: str) -> Lease:
+        """The worker finished its scene (if it had one): its next lease."""
         complete = self._finish(worker)
-        return {**self._lease(worker, node), "complete": complete}
+        return replace(self._lease(worker, node), complete=complete)
 
     def release(self, worker: int) -> None:
         """The worker's graph (or the worker) died: its scene goes back in the queue unless it
@@ -78,12 +108,12 @@ class SeedQueue:
         """Whether stop() was called."""
         return self.stopped
 
-    def state(self) -> dict[str, Any]:
+    def state(self) -> QueueState:
         """Progress: done, per node, in flight, and whether nothing is left to hand out."""
-        return {"done": len(self.done), "need": self.plan.need, "skipped": self.skipped,
-                "requeued": self.requeued, "per_node": dict(Counter(self.done.values())),
-                "in_flight": {str(w): s for w, (s, _, _) in self.leases.items()},
-                "finished": self.stopped or self._exhausted()}
+        return QueueState(len(self.done), self.plan.need, self.skipped, self.requeued,
+                          dict(Counter(self.done.values())),
+                          {w: s for w, (s, _, _) in self.leases.items()},
+                          self.stopped or self._exhausted())
 
     # inside
     def _exhausted(self) -> bool:
@@ -102,10 +132,10 @@ class SeedQueue:
         self.skipped += 1
         return False
 
-    def _lease(self, worker: int, node: str) -> dict[str, Any]:
+    def _lease(self, worker: int, node: str) -> Lease:
         plan = self.plan
         if self.stopped or len(self.done) >= plan.need:
-            return {"done": True}
+            return Lease(Answer.DONE)
         if self.pending:
             seed = self.pending.popleft()
         elif (self.scenes < plan.max_scenes
@@ -114,13 +144,13 @@ class SeedQueue:
                 self.fresh += 1
             seed, self.fresh, self.scenes = self.fresh, self.fresh + 1, self.scenes + 1
         elif not self.leases:
-            return {"done": True}  # nothing left to try
+            return Lease(Answer.DONE)  # nothing left to try
         else:
-            return {"wait": True}  # others may fail and hand their scenes back
+            return Lease(Answer.WAIT)
         taken = [p.name for p in plan.out.iterdir() if p.is_dir()]
         attempt = next_attempt(plan.prefix, plan.split, seed, taken)
         self.leases[worker] = (seed, attempt, node)
-        return {"seed": seed, "attempt": attempt}
+        return Lease(Answer.RUN, seed, attempt)
 
     def _is_done(self, seed: int, attempt: int) -> bool:
         """A complete bag of this attempt (or a trial row): index its closed bags once."""

@@ -38,7 +38,7 @@ from launch_py.launcher import ExitReason, Launcher
 from runs.errors import RunError
 from runs.pool import STOP_SIGNALS, Graph, Job, PoolRun, mark_unfinished, run_graphs
 from runs.progress import ProgressLine, complete, say
-from runs.queue import SeedQueue
+from runs.queue import Answer, Lease, QueueState, SeedQueue
 from runs.restarts import MAX_RESTARTS, Cause, Restart, RestartPolicy
 
 RAY_MISSING = ("--ray needs Ray, an optional extra: pip install 'craft-ros[ray]' "
@@ -166,11 +166,11 @@ class GraphWorker:
 
         deadline = time.monotonic() + WAIT_FOR_SEED_S
         while not self.stop.is_set():
-            answer = ray.get(self.queue.ask.remote(self.index, self.node))
-            self.completed += int(answer.get("complete", False))
-            if "seed" in answer:
-                return True, json.dumps({"seed": answer["seed"], "attempt": answer["attempt"]})
-            if answer.get("done"):
+            lease: Lease = ray.get(self.queue.ask.remote(self.index, self.node))
+            self.completed += int(lease.complete)
+            if lease.answer is Answer.RUN:
+                return True, json.dumps({"seed": lease.seed, "attempt": lease.attempt})
+            if lease.answer is Answer.DONE:
                 return False, "no more scenes"
             if time.monotonic() > deadline:
                 return True, "{}"
@@ -307,7 +307,7 @@ def _drive(ray: Any, run: PoolRun, queue: Any, workers: list[Any], slots: list[S
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in STOP_SIGNALS} if main else {}
     futures = {w.run.remote(): i for i, w in enumerate(workers)}
     lost: list[str] = []
-    state: dict[str, Any] = {}
+    state: QueueState | None = None
     progress = ProgressLine(echo, job.total(), before=len(complete(job.rows())))
 
     def ended(i: int, end: WorkerEnd) -> None:
@@ -357,21 +357,21 @@ def _drive(ray: Any, run: PoolRun, queue: Any, workers: list[Any], slots: list[S
         say(echo, "")
     with contextlib.suppress(Exception):
         state = ray.get(queue.state.remote(), timeout=10)
-    need = job.queue_plan().need if not state else state["need"]
-    if not run.stopped and state and not state.get("finished") and not stop.is_set():
-        run.stopped = (f"every Ray worker ended with {need - state['done']} of "
-                       f"{need} scenes left (see the logs under {job.out / 'logs'})")
+    if state is not None and not (run.stopped or state.finished or stop.is_set()):
+        run.stopped = (f"every Ray worker ended with {state.need - state.done} of "
+                       f"{state.need} scenes left (see the logs under {job.out / 'logs'})")
     wall = max(1e-9, time.monotonic() - progress.t0)
+    per_node = state.per_node if state else {}
     run.totals = {"workers": len(workers), "ray": {
         "nodes": {n: {"episodes": k, "per_minute": round(k / (wall / 60), 3)}
-                  for n, k in sorted(state.get("per_node", {}).items())},
-        "lost_workers": lost, "requeued": state.get("requeued", 0),
-        "skipped_scenes": state.get("skipped", 0)}}
+                  for n, k in sorted(per_node.items())},
+        "lost_workers": lost, "requeued": state.requeued if state else 0,
+        "skipped_scenes": state.skipped if state else 0}}
 
 
-def _node_rates(state: dict[str, Any], t0: float) -> str:
+def _node_rates(state: QueueState | None, t0: float) -> str:
     minutes = max(1e-9, (time.monotonic() - t0) / 60)
-    per = state.get("per_node") or {}
+    per = state.per_node if state else {}
     if not per:
         return ""
     return "; " + ", ".join(f"{n} {k / minutes:.1f}/min" for n, k in sorted(per.items()))

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from craft_ros.errors import ConfigError
+from craft_ros.errors import ConfigError, NodeExit
 from launch_py.launcher import NodeFailure
-from nodes.common import EXIT_FATAL, EXIT_STALLED, stalled_node
+from nodes.common import stalled_node
 from runs.errors import RunError
 
 MAX_RESTARTS = 3  # graph restarts in a row (no item finished between them) before stopping
@@ -38,7 +38,7 @@ class Cause:
     @staticmethod
     def of(failure: NodeFailure) -> Cause:
         """The cause of a failure: a node that stalled another is blamed like a dead one."""
-        stalled = stalled_node(failure.last_line) if failure.code == EXIT_STALLED else None
+        stalled = stalled_node(failure.last_line) if failure.code == NodeExit.STALLED else None
         if stalled:
             detail = failure.last_line.split("(", 1)[-1].split(")")[0]
             return Cause(stalled, f"stalled ({detail})")
@@ -62,7 +62,7 @@ class RestartPolicy:
         """Record a failure of worker (`name` in messages) that has finished `finished` items
         so far; how many failures in a row it has now. RunError if it may not restart: a
         fatal exit (no restart can fix it), or more than max_in_a_row failures in a row."""
-        if failure.code == EXIT_FATAL:
+        if failure.code == NodeExit.FATAL:
             raise RunError(failure.last_line.removeprefix("error: "))
         cause = Cause.of(failure)
         if finished > self._done_before.get(worker, 0):

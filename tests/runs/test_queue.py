@@ -10,15 +10,15 @@ import pytest
 from craft_ros.task import TaskManagerConfig, scene_seeds
 from craft_ros.types import EpisodeKind
 from runs.collection import BagState, CollectConfig, CollectJob
-from runs.queue import SeedQueue
+from runs.queue import Answer, SeedQueue
 
 
 def leased_until_given_up(queue: SeedQueue) -> list[int]:
     """Seeds one worker gets when no scene gives an episode (no bag is ever written)."""
     seeds = []
-    while "seed" in (lease := queue.ask(0, "head")):
-        seeds.append(lease["seed"])
-    assert lease.get("done"), lease
+    while (lease := queue.ask(0, "head")).answer is Answer.RUN:
+        seeds.append(lease.seed)
+    assert lease.answer is Answer.DONE, lease
     return seeds
 
 

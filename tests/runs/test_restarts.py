@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from craft_ros.errors import ConfigError
+from craft_ros.errors import ConfigError, NodeExit
 from launch_py.launcher import NodeFailure
-from nodes.common import EXIT_FATAL, EXIT_STALLED, stall_message
+from nodes.common import stall_message
 from runs.errors import RunError
 from runs.restarts import Cause, RestartPolicy
 
@@ -35,7 +35,7 @@ def test_a_finished_item_between_failures_resets_the_count_per_worker():
 def test_a_fatal_exit_stops_at_once_with_the_nodes_own_line():
     policy = RestartPolicy(max_in_a_row=3)
     with pytest.raises(RunError, match=r"^/bags: No space left on device$"):
-        policy.failed(0, "worker 0", NodeFailure("recorder", EXIT_FATAL,
+        policy.failed(0, "worker 0", NodeFailure("recorder", NodeExit.FATAL,
                                                  "error: /bags: No space left on device"),
                       finished=0)
     assert policy.restarts == []
@@ -43,7 +43,7 @@ def test_a_fatal_exit_stops_at_once_with_the_nodes_own_line():
 
 def test_a_stalled_node_is_blamed_not_the_one_that_noticed():
     line = stall_message(["sim"], "/clock", 12.0)
-    cause = Cause.of(NodeFailure("recorder", EXIT_STALLED, f"error: {line}"))
+    cause = Cause.of(NodeFailure("recorder", NodeExit.STALLED, f"error: {line}"))
     assert cause.node == "sim"
     assert cause.what.startswith("stalled (")
     assert cause.why.startswith("graph restarted: node sim stalled")
