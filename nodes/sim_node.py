@@ -23,6 +23,7 @@ from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 from craft_ros.catalog import resolve_objects
 from craft_ros.errors import CraftError
 from craft_ros.scene import SettledState, sample_scene
+from craft_ros.sim_schedule import sim_time_ns
 from craft_ros.trajectory import JointTrajectory, TrajectoryError
 from craft_ros.types import Split
 from msgs_py import contract as c
@@ -31,7 +32,7 @@ from nodes.arm_controller import ArmController
 from nodes.common import main_for, make_executor, publisher, subscription
 from nodes.gripper_controller import GripperController
 from nodes.parameters import declare_config
-from nodes.sim_config import SimNodeConfig, sim_time_ns
+from nodes.sim_config import SimNodeConfig
 from nodes.sim_messages import scene_payload, to_trajectory
 from nodes.sim_outputs import SimOutputs
 from nodes.sim_pacing import PacerGate

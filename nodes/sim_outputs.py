@@ -1,4 +1,4 @@
-"""Everything the sim publishes, on the schedule of craft_ros' due_at: /clock, joint states,
+"""Everything the sim publishes, on the schedule of craft_ros.sim_schedule: /clock, joint states,
 the TCP pose, /tf, both cameras, ground truth and its timing diagnostics."""
 
 from __future__ import annotations
@@ -8,11 +8,12 @@ import time
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from craft_ros.sim_schedule import due_at
 from msgs_py import contract as c
 from msgs_py import messages as m
 from nodes.common import publisher
 from nodes.poses import pose_stamped
-from nodes.sim_config import SimNodeConfig, due_at
+from nodes.sim_config import SimNodeConfig
 from nodes.sim_messages import object_markers, timing_diagnostics
 from nodes.sim_tf import SimTf
 from sim_bridge.world import SimWorld
@@ -47,7 +48,7 @@ class SimOutputs:
     def publish_due(self, steps: int, now: int, pacer_wait_s: float) -> bool:
         """Publish everything due at this step; whether anything other nodes react to was."""
         cfg, world = self.cfg, self.world
-        due = due_at(steps, cfg)
+        due = due_at(steps, cfg.rates)
         if due.clock:
             self.pub_clock.publish(Clock(clock=m.to_time(now)))
         if due.joints:

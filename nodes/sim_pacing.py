@@ -10,6 +10,7 @@ gap).
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 
@@ -17,9 +18,11 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from craft_ros.sim_schedule import Pacer
 from msgs_py import contract as c
+from msgs_py import messages as m
 from nodes.common import StalledNodeError, qos_profile, stall_message
-from nodes.sim_config import Pacer, SimNodeConfig
+from nodes.sim_config import SimNodeConfig
 
 
 class PacerGate:
@@ -32,7 +35,7 @@ class PacerGate:
             (c.MOTION_PROGRESS, cfg.motion_lead_s), (c.DETECTOR_PROGRESS, cfg.detector_lead_s))
             if lead > 0]
         for pacer in self.pacers:
-            node.create_subscription(Clock, pacer.topic, pacer.on_progress,
+            node.create_subscription(Clock, pacer.topic, functools.partial(_progress, pacer),
                                      qos_profile(c.RECORDER_PROGRESS.qos))
         self.wait_s = 0.0  # wall time spent holding
 
@@ -62,3 +65,7 @@ class PacerGate:
                 t0 = time.perf_counter()
                 executor.spin_once(timeout_sec=0.05)  # returns at the pacer's next message
                 self.wait_s += time.perf_counter() - t0
+
+
+def _progress(pacer: Pacer, msg: Clock) -> None:
+    pacer.on_progress(m.from_time(msg.clock))
