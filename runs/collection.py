@@ -297,9 +297,12 @@ def _collect(config: CollectConfig, pool: WorkerPool, echo: TextIO) -> dict[str,
     earlier = _earlier_restarts(out) if config.resume else []
     bags = scan_bags(config)
     run = PoolRun()
+    job = CollectJob(config, bags)
     if len(bags.done_seeds) < config.episodes:  # SRP-only approaches come from the labels too
         ensure_labels(config, echo)
-        run = pool.run(CollectJob(config, bags), echo)
+        run = pool.run(job, echo)
+    else:
+        say(echo, f"{job.title()}: nothing left to collect in {out}")
     scan_bags(config)  # bags of nodes that died are marked before they are summarised
     summary = summarize(out, config, run.wall_s, run.exits, earlier + run.restarts, run.stopped)
     summary["totals"] |= run.totals
