@@ -33,7 +33,7 @@ from launch_py.graphs import collect_full_graph, collect_srp_graph
 from launch_py.launcher import ExitReason
 from runs.errors import RunError
 from runs.pool import PoolRun, Shard, WorkerPool
-from runs.progress import Row, read_index
+from runs.progress import Row, read_index, say
 from runs.queue import QueuePlan
 from runs.restarts import Restart
 from sim_bridge.annotation import annotate_object
