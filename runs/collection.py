@@ -91,7 +91,9 @@ def worker_graph(config: CollectConfig, shard: Shard | None, episodes: int,
     """
     queue = shard is None
     task: dict[str, Any] = {
-        "episodes": episodes, "first_seed": shard.first_seed if shard else 0,
+        # (the planner and the sampler seed their own streams from first_seed too: a queue-fed
+        # worker seeds them as the local pool's first worker does)
+        "episodes": episodes, "first_seed": shard.first_seed if shard else config.seed,
         "seed_stride": shard.stride if shard else 1,
         "split": config.split.value, "kind": config.mode.value,
         "approach": config.approach.value, "grasp_selection": config.grasps.value,
