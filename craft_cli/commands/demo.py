@@ -19,8 +19,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run (or resume) the demo experiment and print the success table."""
-    from runs.experiment import ExperimentConfig, results_table, run_experiment
+    from runs.experiment import run_experiment
+    from runs.experiment_config import ExperimentConfig
     from runs.pool import LocalPool
+    from runs.study import results_table
 
     config = ExperimentConfig.load(args.config)
     results = run_experiment(config, args.out, LocalPool(config.workers))

@@ -11,7 +11,7 @@ import pytest
 
 from craft_ros.errors import ConfigError
 from craft_ros.evaluation import Outcome
-from runs.experiment import ExperimentConfig
+from runs.experiment_config import ExperimentConfig
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "experiment_ci.yaml"
 CRAFT = [sys.executable, "-c", "from craft_cli.main import main; main()"]
@@ -89,7 +89,7 @@ def test_configs_in_the_repository_load(tmp_path):
 
 def test_the_study_summary_pairs_scenes_tests_and_fits(tmp_path):
     """summarize_study on evaluation reports written as `craft eval` writes them."""
-    from runs.experiment import plot_study, results_table, summarize_study
+    from runs.study import plot_study, results_table, summarize_study
 
     config = ExperimentConfig(tasks=("yellow_can",), n1=(5,), arms=("wo_srp", "w_srp"),
                               mixture_total=10, mixture_p=(0.0, 0.5), eval_trials=20)
@@ -121,14 +121,15 @@ def test_the_study_summary_pairs_scenes_tests_and_fits(tmp_path):
 
 def test_a_shared_arm_reports_its_source_run_and_point_trials_apply_off_the_headline(tmp_path):
     from craft_ros.experiment import evaluation_source
-    from runs.experiment import _splits, results_table, summarize_study
+    from runs.experiment_config import eval_splits
+    from runs.study import results_table, summarize_study
 
     config = ExperimentConfig(tasks=("yellow_can",), n1=(5,), mixture_total=15,
                               mixture_p=(0.0, 0.67), eval_trials=20, point_trials=10)
     design = config.design()
     arms = design.arms()
     # Trials per arm as run: a shared arm runs its source's evaluation.
-    trials = {a.key: _splits(config, design, evaluation_source(a, arms))[0][1] for a in arms}
+    trials = {a.key: eval_splits(config, design, evaluation_source(a, arms))[0][1] for a in arms}
     assert trials == {"n1_05/wo_srp": 20, "n1_05/w_srp": 20, "n1_05/upper": 10,
                       "mixture/p_00": 10, "mixture/p_67": 20}
     placed = {"n1_05/wo_srp": 4, "n1_05/w_srp": 14, "n1_05/upper": 7}
