@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
-# Build the robot interfaces that have no wheel (control_msgs, tf2_msgs, franka_msgs) into
-# the venv with plain cmake and the rosidl generators from PyPI: no colcon, no system ROS.
+# Build the interfaces that have no wheel (control_msgs, tf2_msgs, franka_msgs, and our own
+# craft_msgs) into the venv with plain cmake and the rosidl generators from PyPI: no colcon, no
+# system ROS.
 # Usage: interfaces/build.sh VENV [PACKAGE...]
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 venv="$(cd "$1" && pwd)"
 shift
 packages=("$@")
-[ ${#packages[@]} -gt 0 ] || packages=(control_msgs tf2_msgs franka_msgs)
+[ ${#packages[@]} -gt 0 ] || packages=(control_msgs tf2_msgs franka_msgs craft_msgs)
 build="$here/../build/interfaces"
 for pkg in "${packages[@]}"; do
   log="$build/$pkg.log"
