@@ -52,7 +52,7 @@ class ApproachSource(StrEnum):
 
 @dataclass(frozen=True)
 class ApproachRequest(Message):
-    """/craft/approach/request: sample an approach pose from detections newer than after_ns."""
+    """Sample an approach pose from detections newer than after_ns (recorded as JSON)."""
 
     request_id: str
     after_ns: int = 0
@@ -61,11 +61,13 @@ class ApproachRequest(Message):
     def __post_init__(self) -> None:
         if not self.request_id:
             raise CodecError("request_id is empty")
+        if self.seed is not None and self.seed < 0:
+            raise CodecError(f"seed must be >= 0, got {self.seed}")
 
 
 @dataclass(frozen=True)
 class ApproachResult(Message):
-    """/craft/approach/result: the sampled approach (ok) or why there is none."""
+    """The sampled approach (ok) or why there is none (recorded as JSON)."""
 
     request_id: str
     ok: bool

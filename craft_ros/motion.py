@@ -1,7 +1,8 @@
-"""Requests between the task manager and the motion nodes, as typed values carried in JSON.
+"""Requests between the task side and the motion nodes, as typed values.
 
-On the wire they travel as std_msgs/String (standard types only); these dataclasses are the
-one definition of their fields, checked by the codec (craft_ros.codec).
+On the wire they are craft_msgs goals (nodes/goal_messages.py reads them through the codec,
+craft_ros.codec, so every field is checked); in bags they are recorded as JSON of these
+dataclasses, request_id being the goal's id.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from enum import StrEnum
 
 from craft_ros.codec import CodecError, Message
 from craft_ros.geometry import Pose
+from msgs_py.contract import GRIPPER_OPEN_WIDTH as MAX_OPENING
 
 
 class MotionKind(StrEnum):
@@ -26,6 +28,7 @@ class MotionState(StrEnum):
     ACCEPTED = "accepted"  # planned, trajectory sent, executing
     SUCCEEDED = "succeeded"  # executed; the arm is at the goal
     FAILED = "failed"  # not planned or not executed; reason says why
+    CANCELED = "canceled"  # the client canceled the goal (it gave up waiting, say)
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,9 @@ class MotionRequest(Message):
             raise CodecError("request_id is empty")
         if not 0 < self.speed <= 1:
             raise CodecError(f"speed must be in (0, 1], got {self.speed}")
+        # A measured opening (a held object's width) may sit a little past the full opening.
+        if not 0 <= self.gripper_width <= MAX_OPENING + 0.02:
+            raise CodecError(f"gripper_width must be in [0, 0.1] m, got {self.gripper_width}")
 
 
 @dataclass(frozen=True)
@@ -72,6 +78,15 @@ class GraspRequest(Message):
     lift_height: float = 0.10  # m straight up after closing
     close_width: float = 0.0  # commanded opening when closing (0 = squeeze)
 
+    def __post_init__(self) -> None:
+        if not self.request_id or not self.target:
+            raise CodecError("request_id and target must not be empty")
+        if not 0 <= self.lift_height <= 0.5:
+            raise CodecError(f"lift_height must be in [0, 0.5] m, got {self.lift_height}")
+        if not 0 <= self.close_width <= MAX_OPENING:
+            raise CodecError(f"close_width must be in [0, {MAX_OPENING}] m, "
+                             f"got {self.close_width}")
+
 
 @dataclass(frozen=True)
 class GraspStatus(Message):
@@ -84,14 +99,3 @@ class GraspStatus(Message):
     reason: str = ""
     lifted_at_ns: int = 0  # sim time the lift ended (the end of PIP)
 
-
-class RequestIds:
-    """Ids of one node's requests: <node>-1, <node>-2, ... (one sequence across its clients)."""
-
-    def __init__(self, prefix: str) -> None:
-        self.prefix = prefix
-        self._count = 0
-
-    def __call__(self) -> str:
-        self._count += 1
-        return f"{self.prefix}-{self._count}"

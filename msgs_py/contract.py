@@ -1,8 +1,9 @@
 """The topic contract: the single source of truth for names, types, QoS and frames.
 
 Units follow REP-103 (metres, radians, seconds); frames follow REP-105 and camera frames are
-REP-103 optical frames (z forward, x right, y down). Every type here is a standard ROS 2
-message, so a robot or camera driver can provide it without building anything of ours.
+REP-103 optical frames (z forward, x right, y down). Every topic type here is a standard ROS 2
+message, so a robot or camera driver can provide it without building anything of ours; only
+the task side's goals to the craft nodes (MOVE, GRASP, SAMPLE_APPROACH) use our craft_msgs.
 
 This module imports neither rclpy nor message packages: types are named as strings
 ("pkg/msg/Type") and QoS as plain values, so the recorder, tests and tools share them.
@@ -160,12 +161,14 @@ TARGET = Topic("/craft/target", "geometry_msgs/msg/PointStamped", SENSOR_QOS, Pr
 DETECTION = Topic("/craft/detection", "std_msgs/msg/String", SENSOR_QOS, Provider.CRAFT,
                   "detector report per table frame: JSON {target, found, position, "
                   "confidence, box, reason}")
-APPROACH_REQUEST = Topic("/craft/approach/request", "std_msgs/msg/String", EVENT_QOS,
-                         Provider.CRAFT, "ask the sampler for an approach pose: JSON "
-                         "{request_id, after_ns}")
-APPROACH_RESULT = Topic("/craft/approach/result", "std_msgs/msg/String", EVENT_QOS,
-                        Provider.CRAFT, "sampled approach: JSON {request_id, ok, pose, q, "
-                        "reason}")
+APPROACH_REQUEST_RECORD = Topic(
+    "/craft/approach/request_record", "std_msgs/msg/String", COMMAND_QOS, Provider.CRAFT,
+    "record of each SampleApproach request the sampler took: JSON ApproachRequest "
+    "{request_id, after_ns, seed} (rosbag2 cannot record services)")
+APPROACH_RESULT_RECORD = Topic(
+    "/craft/approach/result_record", "std_msgs/msg/String", COMMAND_QOS, Provider.CRAFT,
+    "record of each SampleApproach answer: JSON ApproachResult {request_id, ok, pose, q, "
+    "reason, ...}")
 RECORDER_STATUS = Topic("/craft/recorder/status", "std_msgs/msg/String", LATCHED_QOS,
                         Provider.CRAFT, "recorder state: JSON {state: idle|recording|error, "
                         "episode_id, bag, reason}", record=False)
@@ -189,16 +192,21 @@ ARM_GOAL = Topic("/arm/goal_trajectory", "trajectory_msgs/msg/JointTrajectory", 
                  "at its bag time")
 
 
-MOTION_REQUEST = Topic("/craft/motion/request", "std_msgs/msg/String", EVENT_QOS,
-                       Provider.CRAFT, "planner goal: JSON MotionRequest (free or linear move "
-                       "of the TCP to a pose)")
-MOTION_STATUS = Topic("/craft/motion/status", "std_msgs/msg/String", EVENT_QOS, Provider.CRAFT,
-                      "planner result: JSON MotionStatus (accepted, succeeded, failed + reason)")
-GRASP_REQUEST = Topic("/craft/grasp/request", "std_msgs/msg/String", EVENT_QOS,
-                      Provider.CRAFT, "grasp executor goal: JSON GraspRequest (g_app to g, "
-                      "close, lift)")
-GRASP_STATUS = Topic("/craft/grasp/status", "std_msgs/msg/String", EVENT_QOS, Provider.CRAFT,
-                     "grasp executor result: JSON GraspStatus")
+MOTION_GOAL_RECORD = Topic(
+    "/craft/motion/goal_record", "std_msgs/msg/String", COMMAND_QOS, Provider.CRAFT,
+    "record of each Move goal the planner accepted: JSON MotionRequest, request_id = the goal "
+    "id (rosbag2 cannot record actions in Jazzy)")
+MOTION_STATUS_RECORD = Topic(
+    "/craft/motion/status_record", "std_msgs/msg/String", COMMAND_QOS, Provider.CRAFT,
+    "record of each Move goal's progress: JSON MotionStatus (accepted = planned and executing, "
+    "then succeeded, failed + reason, or canceled)")
+GRASP_GOAL_RECORD = Topic(
+    "/craft/grasp/goal_record", "std_msgs/msg/String", COMMAND_QOS, Provider.CRAFT,
+    "record of each Grasp goal the grasp executor accepted: JSON GraspRequest (g_app to g, "
+    "close, lift), request_id = the goal id")
+GRASP_STATUS_RECORD = Topic(
+    "/craft/grasp/status_record", "std_msgs/msg/String", COMMAND_QOS, Provider.CRAFT,
+    "record of each Grasp goal's end: JSON GraspStatus")
 
 
 def camera_topics(camera: str) -> tuple[Topic, ...]:
@@ -235,14 +243,14 @@ TOPICS: tuple[Topic, ...] = (
     INSTRUCTION,
     STAGE,
     EPISODE,
-    MOTION_REQUEST,
-    MOTION_STATUS,
-    GRASP_REQUEST,
-    GRASP_STATUS,
+    MOTION_GOAL_RECORD,
+    MOTION_STATUS_RECORD,
+    GRASP_GOAL_RECORD,
+    GRASP_STATUS_RECORD,
     TARGET,
     DETECTION,
-    APPROACH_REQUEST,
-    APPROACH_RESULT,
+    APPROACH_REQUEST_RECORD,
+    APPROACH_RESULT_RECORD,
     RECORDER_STATUS,
     RECORDER_PROGRESS,
     POLICY_PROGRESS,
@@ -281,12 +289,18 @@ SEED_QUEUE = Service("/craft/seed_queue", "std_srvs/srv/Trigger",
                      "no more; the message is JSON {seed, attempt}, or {} = ask again",
                      "craft nodes (a Ray worker)")
 
-SERVICES: tuple[Service, ...] = (SIM_RESET, SIM_PAUSE, SEED_QUEUE)
+SAMPLE_APPROACH = Service(
+    "/craft/approach/sample", "craft_msgs/srv/SampleApproach",
+    "an approach pose for the detected target (the approach sampler): from detections newer "
+    "than `after`, drawn with `seed`; ok false with the reason when there is none or the "
+    "request is malformed", "craft nodes")
+
+SERVICES: tuple[Service, ...] = (SIM_RESET, SIM_PAUSE, SEED_QUEUE, SAMPLE_APPROACH)
 
 
 @dataclass(frozen=True)
 class Action:
-    """An action of the contract: what a ros2_control robot serves."""
+    """An action of the contract: what a ros2_control robot serves, and the craft nodes' goals."""
 
     name: str
     type: str
@@ -304,7 +318,19 @@ GRIPPER_ACTION = Action(
     "gripper goals as franka_gripper's gripper_action takes them: command.position = half "
     "the fingertip opening (m); succeeds on reaching it or on stalling against an object")
 
-ACTIONS: tuple[Action, ...] = (FOLLOW_JOINT_TRAJECTORY, GRIPPER_ACTION)
+MOVE = Action(
+    "/craft/motion/move", "craft_msgs/action/Move",
+    "planner goals: a free or linear move of the TCP to a pose, planned with the sim held; a "
+    "malformed goal is rejected (the reason in the planner's log); feedback once planned; the "
+    "result gives the reason of a failure; a cancel (a client that gave up) stops the arm",
+    Provider.CRAFT)
+GRASP = Action(
+    "/craft/grasp/execute", "craft_msgs/action/Grasp",
+    "grasp executor goals (PIP): g_app to g, close, lift; a malformed goal is rejected; "
+    "feedback at each phase; the result says whether something is held; a cancel stops it",
+    Provider.CRAFT)
+
+ACTIONS: tuple[Action, ...] = (FOLLOW_JOINT_TRAJECTORY, GRIPPER_ACTION, MOVE, GRASP)
 
 
 def contract_markdown() -> str:

@@ -1,22 +1,35 @@
-"""The approach sampler as the task side sees it: a request for an approach pose sampled
-from perception, and its result."""
+"""The approach sampler as the task side sees it: a SampleApproach call for an approach pose
+sampled from perception."""
 
 from __future__ import annotations
 
-from craft_ros.approach import ApproachRequest, ApproachResult
-from craft_ros.motion import RequestIds
+from craft_msgs.srv import SampleApproach
+
+from craft_ros.approach import ApproachResult
+from craft_ros.codec import CodecError
 from msgs_py import contract as c
 from nodes.common import LoopNode
-from nodes.request_channel import RequestChannel
+from nodes.goal_messages import approach_result, sample_request
 
 
 class ApproachClient:
-    """Sends /craft/approach/request and waits for the sampler's result."""
+    """Calls the sampler's service and reads its answer."""
 
-    def __init__(self, node: LoopNode, ids: RequestIds, timeout_s: float = 60.0) -> None:
-        self.channel = RequestChannel(node, ids, c.APPROACH_REQUEST, c.APPROACH_RESULT,
-                                      ApproachResult, lambda r: r.request_id, timeout_s)
+    def __init__(self, node: LoopNode, timeout_s: float = 60.0) -> None:
+        self.node = node
+        self.timeout_s = timeout_s
+        self.client = node.create_client(SampleApproach, c.SAMPLE_APPROACH.name)
+
+    def wait_served(self, timeout_s: float) -> None:
+        """Wait until the sampler serves requests."""
+        self.node.spin_until(self.client.service_is_ready, timeout_s,
+                             f"a server of {c.SAMPLE_APPROACH.name}")
 
     def sample(self, after_ns: int, seed: int) -> ApproachResult:
-        """An approach pose from detections newer than after_ns, drawn with seed."""
-        return self.channel.ask(lambda rid: ApproachRequest(rid, after_ns, seed), "approach")
+        """An approach pose from detections newer than after_ns, drawn with seed (ok false
+        with the reason when there is none)."""
+        response = self.node.call(self.client, sample_request(after_ns, seed), self.timeout_s)
+        try:
+            return approach_result(response)
+        except CodecError as e:
+            return ApproachResult("", False, reason=f"malformed answer of the sampler: {e}")

@@ -1,12 +1,14 @@
 """approach-pose sampler node: the SRP-only episode's goal, drawn like the full-stage g_app.
 
-On /craft/approach/request it takes the latest confident detection newer than the request's
-after_ns and samples an approach pose with a collision-free IK solution against the depth
-planning scene (seeded, so the same seed gives the same poses): by default (source "labels")
-g_app = g * dT of one of the target's grasp labels projected at the detected position, with a
-yaw drawn from the seed (craft_ros.approach.sample_label_approach); with source "around", a
-pose within max_distance of the target facing it. It answers on /craft/approach/result and
-reads no ground truth.
+Asked on /craft/approach/sample (craft_msgs/srv/SampleApproach), it takes the latest
+confident detection newer than the request's `after` and samples an approach pose with a
+collision-free IK solution against the depth planning scene (seeded, so the same seed gives
+the same poses): by default (source "labels") g_app = g * dT of one of the target's grasp
+labels projected at the detected position, with a yaw drawn from the seed
+(craft_ros.approach.sample_label_approach); with source "around", a pose within max_distance of
+the target facing it. A malformed request is answered ok false with the reason (logged). Each
+request and answer are recorded as JSON on /craft/approach/request_record and
+/craft/approach/result_record. It reads no ground truth.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from craft_msgs.srv import SampleApproach
 
 from craft_ros.approach import (
     ApproachError,
@@ -36,6 +39,8 @@ from msgs_py import contract as c
 from nodes.arm import ArmInterface
 from nodes.common import LoopNode, main_for, message_subscription, publish_message, publisher
 from nodes.depth_scene import DepthScene
+from nodes.goal_messages import approach_request, sample_response
+from nodes.goals import LoopService, PendingRequest
 from nodes.parameters import declare_config, param
 
 
@@ -76,26 +81,33 @@ class ApproachSamplerNode(LoopNode):
         self.arm = ArmInterface(self)
         self.depth = DepthScene(self, lambda: self.arm.q)
         self.reports: deque[DetectionReport] = deque(maxlen=30)
-        self.requests: deque[ApproachRequest] = deque()
         message_subscription(self, c.DETECTION, DetectionReport, self.reports.append)
-        message_subscription(self, c.APPROACH_REQUEST, ApproachRequest, self.requests.append)
-        self.pub_result = publisher(self, c.APPROACH_RESULT)
+        self.requests = LoopService(self, SampleApproach, c.SAMPLE_APPROACH.name,
+                                    approach_request, c.APPROACH_REQUEST_RECORD)
+        self.pub_result = publisher(self, c.APPROACH_RESULT_RECORD)
         self.cache = GraspCache(self.config.grasp_cache)
 
-
-    def answer(self, result: ApproachResult) -> None:
-        """Publish a result."""
+    def answer(self, pending: PendingRequest[ApproachRequest], result: ApproachResult) -> None:
+        """Answer a request and record the answer."""
         publish_message(self.pub_result, result)
+        self.requests.respond(pending, sample_response(result))
 
     def tick(self) -> None:
-        if self.requests:
-            req = self.requests.popleft()
-            try:
-                self.serve(req)
-            except CraftError as e:
-                self.answer(ApproachResult(req.request_id, False, reason=str(e)))
+        if not self.requests.pending:
+            return
+        pending = self.requests.pending.popleft()
+        req = pending.parsed
+        if req is None:  # malformed (logged on arrival)
+            self.requests.respond(pending, SampleApproach.Response(
+                ok=False, reason=f"malformed request: {pending.why}"))
+            return
+        try:
+            result = self.serve(req)
+        except CraftError as e:
+            result = ApproachResult(req.request_id, False, reason=str(e))
+        self.answer(pending, result)
 
-    def serve(self, req: ApproachRequest) -> None:
+    def serve(self, req: ApproachRequest) -> ApproachResult:
         """Sample one approach pose for a request."""
         after = req.after_ns
         self.spin_until(lambda: any(r.stamp_ns > after for r in self.reports),
@@ -103,9 +115,8 @@ class ApproachSamplerNode(LoopNode):
         fresh = [r for r in self.reports if r.stamp_ns > after]
         found = [r for r in fresh if r.found]
         if not found:
-            self.answer(ApproachResult(req.request_id, False,
-                                       reason=f"target not located: {fresh[-1].reason}"))
-            return
+            return ApproachResult(req.request_id, False,
+                                  reason=f"target not located: {fresh[-1].reason}")
         report = found[-1]
         self.depth.target = report
         self.arm.wait_ready()
@@ -114,15 +125,13 @@ class ApproachSamplerNode(LoopNode):
         try:
             ap = self.sample(report, rng)
         except ApproachError as e:
-            self.answer(ApproachResult(req.request_id, False, reason=str(e)))
-            return
-        source = self.config.source
-        self.answer(ApproachResult(req.request_id, True, pose=ap.pose,
-                                   q=tuple(float(v) for v in ap.q), distance=float(ap.distance),
-                                   tries=ap.tries, target=report.position,
-                                   detection_stamp_ns=report.stamp_ns, source=source,
-                                   label_index=ap.label_index, object_yaw=ap.object_yaw,
-                                   grasp=ap.grasp))
+            return ApproachResult(req.request_id, False, reason=str(e))
+        return ApproachResult(req.request_id, True, pose=ap.pose,
+                              q=tuple(float(v) for v in ap.q), distance=float(ap.distance),
+                              tries=ap.tries, target=report.position,
+                              detection_stamp_ns=report.stamp_ns, source=self.config.source,
+                              label_index=ap.label_index, object_yaw=ap.object_yaw,
+                              grasp=ap.grasp)
 
     def sample(self, report: DetectionReport, rng: np.random.Generator) -> ApproachPose:
         """An approach pose for a detection, the configured way."""

@@ -32,6 +32,7 @@ from craft_ros.trajectory import JointTrajectory
 from msgs_py import contract as c
 from msgs_py.messages import from_time, header, to_duration, to_time
 from nodes.common import LoopNode, NodeTimeoutError, publisher, subscription
+from nodes.goals import GoalCanceledError, canceled, goal_result, send_goal
 
 FloatArray = NDArray[np.float64]
 GRIPPER_EFFORT_N = 40.0  # the sim's finger force; a real gripper takes it as max_effort
@@ -151,10 +152,11 @@ class ArmInterface:
                 self.pause(False)
 
     def execute(self, traj: JointTrajectory, hold: bool = False, tolerance: float = 0.02,
-                goal_time_s: float = 2.0) -> float:
+                goal_time_s: float = 2.0, stop: Callable[[], bool] = lambda: False) -> float:
         """Run a trajectory as a FollowJointTrajectory goal that starts when accepted (stamp 0:
         a node's clock may lag the controller's, and a stamped goal would start in the past);
-        the final joint error (rad). MotionError if the controller rejects or aborts it.
+        the final joint error (rad). MotionError if the controller rejects or aborts it;
+        GoalCanceledError if stop() came true first (the goal is canceled: the arm holds).
 
         Sent while the sim holds, the goal's acceptance is the barrier: it starts at the same
         physics step in every run, and the sim is resumed here. A sim that holds at the step a
@@ -165,23 +167,17 @@ class ArmInterface:
             trajectory=msg, goal_time_tolerance=to_duration(round(goal_time_s * 1e9)),
             goal_tolerance=[JointTolerance(name=j, position=tolerance, velocity=-1.0)
                             for j in traj.joint_names])
-        self.node.spin_until(self._fjt.server_is_ready, 30.0, c.FOLLOW_JOINT_TRAJECTORY.name)
-        sent = self._fjt.send_goal_async(goal)
-        self.node.spin_until(sent.done, 30.0, "the arm controller to answer a goal")
-        handle = sent.result()
-        if not handle.accepted:
+        handle = send_goal(self.node, self._fjt, goal, c.FOLLOW_JOINT_TRAJECTORY.name)
+        if handle is None:
             raise MotionError("the arm controller rejected the trajectory")
         self.pub_goal.publish(msg)  # the record of what the arm was asked to do
         self.resume()
-        done = handle.get_result_async()
-        try:
-            self.node.spin_until(done.done, 120.0 + 4 * traj.duration, "trajectory execution")
-        except BaseException:
-            handle.cancel_goal_async()
-            raise
-        result = done.result().result
+        status, result = goal_result(self.node, handle, 120.0 + 4 * traj.duration,
+                                     "trajectory execution", stop)
         if not hold:
             self.resume()
+        if canceled(status):
+            raise GoalCanceledError("canceled while the arm moved; it holds where it was")
         if result.error_code != FollowJointTrajectory.Result.SUCCESSFUL:
             raise MotionError(f"the arm controller aborted the trajectory "
                               f"({result.error_code}): {result.error_string}")
@@ -200,16 +196,12 @@ class ArmInterface:
         start = self.node.now_ns()
         goal = GripperCommand.Goal(command=GripperCommandMsg(position=float(width) / 2,
                                                              max_effort=GRIPPER_EFFORT_N))
-        self.node.spin_until(self._grip.server_is_ready, 30.0, c.GRIPPER_ACTION.name)
-        sent = self._grip.send_goal_async(goal)
-        self.node.spin_until(sent.done, 30.0, "the gripper to answer a goal")
-        handle = sent.result()
-        if not handle.accepted:
+        handle = send_goal(self.node, self._grip, goal, c.GRIPPER_ACTION.name)
+        if handle is None:
             raise MotionError(f"the gripper rejected a goal of {width:.3f} m")
         self.pub_grip_goal.publish(Float64(data=float(width)))  # the record of the command
         self.resume()
-        done = handle.get_result_async()
-        self.node.spin_until(done.done, 60.0 + 10 * settle_s, "the gripper goal")
+        goal_result(self.node, handle, 60.0 + 10 * settle_s, "the gripper goal")
         self.resume()  # a sim that holds at a goal's end
         self.wait_sim_until(start + int(settle_s * 1e9))
         return self.width

@@ -3,8 +3,8 @@ joint_trajectory_controller's rules (craft_ros.controller), stepped by the sim n
 
 Goals are validated on arrival; an accepted goal starts at its header stamp (0 = now), a new
 goal preempts the running one, a cancel holds the arm where it is. The outcome is decided at
-the physics step the sim reaches it, and only then is the goal executed (rclpy delivers the
-result from that call), so waiting for a goal costs the sim nothing per step.
+the physics step the sim reaches it, and only then is the goal ended (nodes.goals.GoalServer),
+so waiting for a goal costs the sim nothing per step.
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from typing import Any
 
 import numpy as np
 from control_msgs.action import FollowJointTrajectory
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectoryPoint
@@ -31,6 +30,7 @@ from craft_ros.controller import (
 )
 from msgs_py import contract as c
 from msgs_py import messages as m
+from nodes.goals import Ending, GoalServer
 
 FloatArray = np.ndarray
 CANCELED = Outcome(TrajectoryErrorCode.SUCCESSFUL, "Goal canceled")
@@ -75,22 +75,17 @@ class ArmController:
         self.reject_invalid = reject_invalid
         self.feedback_period_ns = 1_000_000_000 // feedback_hz
         self.active: tuple[ServerGoalHandle, Execution] | None = None
-        self._outcomes: dict[bytes, Outcome] = {}
         self._last_feedback_ns = -1
-        self.server = ActionServer(
-            node, FollowJointTrajectory, c.FOLLOW_JOINT_TRAJECTORY.name,
-            execute_callback=self._result, goal_callback=self._on_goal,
-            handle_accepted_callback=self._on_accepted,
-            cancel_callback=lambda _: CancelResponse.ACCEPT)
+        self.server = GoalServer(node, FollowJointTrajectory, c.FOLLOW_JOINT_TRAJECTORY.name,
+                                 self._on_accepted, self._refusal)
 
-    def _on_goal(self, goal: FollowJointTrajectory.Goal) -> GoalResponse:
+    def _refusal(self, goal: FollowJointTrajectory.Goal) -> str | None:
         if self.reject_invalid:
             try:
                 validate_goal(goal_from_msg(goal), self.joints, self.now_ns())
             except GoalRejectedError as e:
-                self.node.get_logger().error(f"rejected goal ({e.code.name}): {e}")
-                return GoalResponse.REJECT
-        return GoalResponse.ACCEPT
+                return f"{e.code.name}: {e}"
+        return None
 
     def _on_accepted(self, handle: ServerGoalHandle) -> None:
         goal, now = goal_from_msg(handle.request), self.now_ns()
@@ -111,19 +106,10 @@ class ArmController:
             self.active = None
 
     def _finish(self, handle: ServerGoalHandle, outcome: Outcome) -> None:
-        self._outcomes[bytes(handle.goal_id.uuid)] = outcome
-        handle.execute()
-
-    def _result(self, handle: ServerGoalHandle) -> FollowJointTrajectory.Result:
-        outcome = self._outcomes.pop(bytes(handle.goal_id.uuid))
-        if outcome is CANCELED:
-            handle.canceled()
-        elif outcome.succeeded:
-            handle.succeed()
-        else:
-            handle.abort()
-        return FollowJointTrajectory.Result(error_code=int(outcome.code),
-                                            error_string=outcome.message)
+        ending = (Ending.CANCEL if outcome is CANCELED
+                  else Ending.SUCCEED if outcome.succeeded else Ending.ABORT)
+        self.server.finish(handle, ending, FollowJointTrajectory.Result(
+            error_code=int(outcome.code), error_string=outcome.message))
 
     def targets(self, now_ns: int) -> tuple[FloatArray, FloatArray] | None:
         """The arm's position and velocity targets for the next step, while a goal runs."""

@@ -1,18 +1,22 @@
 """grasp executor node: the physical interaction phase (PIP).
 
-A GraspRequest (from g_app, already reached) runs a near-linear TCP motion to g with the
-fingers and hand allowed to touch the target, closes the gripper, and lifts straight up.
-It reports whether something is held between the fingers and when the lift ended (the end
-of PIP). Planning pauses the sim, as in the planner.
+A Grasp goal on /craft/grasp/execute (craft_msgs/action/Grasp; from g_app, already reached)
+runs a near-linear TCP motion to g with the fingers and hand allowed to touch the target,
+closes the gripper, and lifts straight up, with feedback at each phase. The result says
+whether something is held between the fingers and when the lift ended (the end of PIP); a
+malformed goal is rejected (the reason logged), a cancel stops it at the next phase or motion.
+Planning pauses the sim, as in the planner. Each goal and its end are recorded as JSON on
+/craft/grasp/goal_record and /craft/grasp/status_record.
 """
 
 from __future__ import annotations
 
 import sys
-from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from craft_msgs.action import Grasp
 
 from craft_ros.collision import CollisionChecker
 from craft_ros.errors import ConfigError, CraftError
@@ -25,7 +29,9 @@ from craft_ros.planning.options import Limits
 from craft_ros.planning.timing import load_timing, smooth_time_parameterize
 from msgs_py import contract as c
 from nodes.arm import ArmInterface
-from nodes.common import LoopNode, main_for, message_subscription, publish_message, publisher
+from nodes.common import LoopNode, main_for, publish_message, publisher
+from nodes.goal_messages import ENDINGS, grasp_request, grasp_result
+from nodes.goals import GoalCanceledError, GoalQueue
 from nodes.parameters import declare_config, param
 from nodes.scene_sources import GroundTruthScene
 
@@ -58,51 +64,67 @@ class GraspExecutorNode(LoopNode):
         self.rng = np.random.default_rng(self.config.seed)
         self.arm = ArmInterface(self)
         self.scene_source = GroundTruthScene(self)
-        self.pub_status = publisher(self, c.GRASP_STATUS)
-        self.requests: deque[GraspRequest] = deque()
-        message_subscription(self, c.GRASP_REQUEST, GraspRequest, self.requests.append)
+        self.pub_status = publisher(self, c.GRASP_STATUS_RECORD)
+        self.goals = GoalQueue(self, Grasp, c.GRASP.name, grasp_request, c.GRASP_GOAL_RECORD)
         s = self.config.speed
         self.limits = Limits().scaled(s, s, s)
         load_timing()
 
     def report(self, status: GraspStatus) -> None:
-        """Publish a status (and log failures)."""
+        """Record a status (and log failures)."""
         publish_message(self.pub_status, status)
-        if status.state is MotionState.FAILED:
-            self.get_logger().warning(f"{status.request_id}: {status.reason}")
+        if status.state is not MotionState.SUCCEEDED:
+            self.get_logger().warning(f"{status.request_id}: {status.state.value}: "
+                                      f"{status.reason}")
 
     def tick(self) -> None:
-        if self.requests:
-            req = self.requests.popleft()
+        if self.goals.pending:
+            handle, req = self.goals.pending.popleft()
             try:
-                self.report(self.grasp(req))
+                status = self.grasp(req, lambda: handle.is_cancel_requested,
+                                    lambda name: handle.publish_feedback(
+                                        Grasp.Feedback(phase=name)))
             except CraftError as e:
-                self.report(GraspStatus(req.request_id, MotionState.FAILED, reason=str(e),
-                                        width=self.arm.width))
+                state = (MotionState.CANCELED if isinstance(e, GoalCanceledError)
+                         else MotionState.FAILED)
+                status = GraspStatus(req.request_id, state, reason=str(e), width=self.arm.width)
+            self.report(status)
+            self.goals.finish(handle, ENDINGS[status.state], grasp_result(status))
 
-    def move_linear(self, target: Pose, checker: CollisionChecker) -> None:
+    def move_linear(self, target: Pose, checker: CollisionChecker,
+                    stop: Callable[[], bool]) -> None:
         """Plan (sim paused) and execute a near-linear TCP motion; the sim runs on after it."""
         with self.arm.paused(self.config.pause_sim):
             path = plan_cartesian(self.arm.current(), target, checker, self.rng)
             traj = smooth_time_parameterize(path, checker, self.limits)
-            self.arm.execute(traj)
+            self.arm.execute(traj, stop=stop)
 
-    def grasp(self, req: GraspRequest) -> GraspStatus:
-        """g_app -> g, close, lift; the outcome."""
+    def grasp(self, req: GraspRequest, stop: Callable[[], bool] = lambda: False,
+              feedback: Callable[[str], None] = lambda _: None) -> GraspStatus:
+        """g_app -> g, close, lift; the outcome. feedback(phase) as each phase begins;
+        GoalCanceledError once stop() holds (checked at each phase and during motions)."""
+        def phase(name: str) -> None:
+            if stop():
+                raise GoalCanceledError(f"canceled before the {name}")
+            feedback(name)
+
         self.arm.wait_ready_held(10.0, self.scene_source.ready)
         scene = self.scene_source.scene()
         if req.target not in {b.name for b in scene.boxes}:
             raise CraftError(f"target {req.target} is not in the planning scene")
         near = CollisionChecker(scene, margin=0.0, allowed=grasp_contacts(req.target))
-        self.move_linear(req.grasp, near)
+        phase(Grasp.Feedback.APPROACH)
+        self.move_linear(req.grasp, near, stop)
+        phase(Grasp.Feedback.CLOSE)
         width = self.arm.gripper(req.close_width, self.config.close_settle_s)
         held = width > self.config.min_held_width
         # Lift with the target out of the scene (it moves with the hand).
         tcp = fk_pose(self.arm.current())
         lift = Pose((tcp.position[0], tcp.position[1], tcp.position[2] + req.lift_height),
                     tcp.orientation)
+        phase(Grasp.Feedback.LIFT)
         self.move_linear(lift, CollisionChecker(scene.without(req.target), margin=0.0,
-                                                gripper_width=max(width, 0.0)))
+                                                gripper_width=max(width, 0.0)), stop)
         self.arm.wait_sim(0.2)
         width = self.arm.width
         held = held and width > self.config.min_held_width

@@ -14,11 +14,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from control_msgs.action import GripperCommand
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.node import Node
 
 from msgs_py import contract as c
+from nodes.goals import Ending, GoalServer
 
 
 @dataclass
@@ -44,18 +44,13 @@ class GripperController:
         self.timeout_ns = round(timeout_s * 1e9)
         self.now_ns = now_ns
         self.active: _Goal | None = None
-        self._results: dict[bytes, tuple[str, GripperCommand.Result]] = {}
-        self.server = ActionServer(
-            node, GripperCommand, c.GRIPPER_ACTION.name, execute_callback=self._result,
-            goal_callback=lambda _: GoalResponse.ACCEPT,
-            handle_accepted_callback=self._on_accepted,
-            cancel_callback=lambda _: CancelResponse.ACCEPT)
+        self.server = GoalServer(node, GripperCommand, c.GRIPPER_ACTION.name, self._on_accepted)
 
     def _on_accepted(self, handle: ServerGoalHandle) -> None:
         self.preempt()
         position = float(handle.request.command.position)
         if not math.isfinite(position):
-            self._finish(handle, "abort", False, False)  # the fingers keep their command
+            self._finish(handle, Ending.ABORT, False, False)  # the fingers keep their command
             return
         position = min(max(position, 0.0), c.GRIPPER_OPEN_WIDTH / 2)
         self.command(2 * position)
@@ -64,19 +59,14 @@ class GripperController:
     def preempt(self) -> None:
         """Abort the running goal, if any."""
         if self.active is not None:
-            self._finish(self.active.handle, "abort", False, False)
+            self._finish(self.active.handle, Ending.ABORT, False, False)
             self.active = None
 
-    def _finish(self, handle: ServerGoalHandle, how: str, reached: bool, stalled: bool) -> None:
+    def _finish(self, handle: ServerGoalHandle, how: Ending, reached: bool,
+                stalled: bool) -> None:
         position, _ = self.finger()
-        self._results[bytes(handle.goal_id.uuid)] = (how, GripperCommand.Result(
+        self.server.finish(handle, how, GripperCommand.Result(
             position=position, effort=0.0, stalled=stalled, reached_goal=reached))
-        handle.execute()
-
-    def _result(self, handle: ServerGoalHandle) -> GripperCommand.Result:
-        how, result = self._results.pop(bytes(handle.goal_id.uuid))
-        {"succeed": handle.succeed, "abort": handle.abort, "cancel": handle.canceled}[how]()
-        return result
 
     def update(self, now_ns: int) -> bool:
         """After a physics step: whether the running goal ended at this step."""
@@ -92,11 +82,11 @@ class GripperController:
         stalled = not reached and goal.still_since_ns >= 0 \
             and now_ns - goal.still_since_ns >= self.stall_ns
         if goal.handle.is_cancel_requested:
-            how = "cancel"
+            how = Ending.CANCEL
         elif reached or stalled:
-            how = "succeed"
+            how = Ending.SUCCEED
         elif now_ns - goal.start_ns > self.timeout_ns:
-            how = "abort"  # still moving: neither there nor stopped against something
+            how = Ending.ABORT  # still moving: neither there nor stopped against something
         else:
             return False
         self.active = None

@@ -1,23 +1,26 @@
-"""planner node: collision-free motions of the TCP on request (OMPL RRTConnect + toppra).
+"""planner node: collision-free motions of the TCP as Move goals (OMPL RRTConnect + toppra).
 
-A MotionRequest on /craft/motion/request is planned against the planning scene (FREE: joint
-space, RRTConnect + simplification, to an IK solution or the given joint goal; LINEAR: a
+A Move goal on /craft/motion/move (craft_msgs/action/Move) is checked on arrival (a malformed
+one is rejected, the reason logged), planned against the planning scene (FREE: joint space,
+RRTConnect + simplification, to an IK solution or the given joint goal; LINEAR: a
 near-straight Cartesian line), time-parameterised as one profile through its waypoints
 (toppra along a collision-checked spline; ruckig rest-to-rest between corners as the fallback)
-under the Panda's limits at 120 Hz, and executed as a FollowJointTrajectory goal.
-The result, with the reason when planning fails, goes to /craft/motion/status. The sim is
-paused while planning.
+under the Panda's limits at 120 Hz, and executed as a FollowJointTrajectory goal. Feedback
+comes once it is planned, the result (with the reason when planning fails) at its end; a
+cancel stops the arm. The sim is paused while planning. Each goal and its progress are
+recorded as JSON on /craft/motion/goal_record and /craft/motion/status_record.
 """
 
 from __future__ import annotations
 
 import sys
 import time
-from collections import deque
 from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
+from craft_msgs.action import Move
+from rclpy.action.server import ServerGoalHandle
 
 from craft_ros.collision import Box, CollisionChecker
 from craft_ros.errors import ConfigError, CraftError
@@ -36,8 +39,10 @@ from craft_ros.planning.timing import Timing, TimingInfo, load_timing, smooth_ti
 from craft_ros.trajectory import JointTrajectory
 from msgs_py import contract as c
 from nodes.arm import ArmInterface
-from nodes.common import LoopNode, main_for, message_subscription, publish_message, publisher
+from nodes.common import LoopNode, main_for, publish_message, publisher
 from nodes.depth_scene import DepthScene
+from nodes.goal_messages import ENDINGS, motion_request, move_result
+from nodes.goals import GoalCanceledError, GoalQueue
 from nodes.parameters import declare_config, param
 from nodes.scene_sources import GroundTruthScene, SceneSource
 
@@ -93,9 +98,8 @@ class PlannerNode(LoopNode):
         self.rng = np.random.default_rng(self.config.seed)
         self.arm = ArmInterface(self)
         self.scene_source: SceneSource = self._make_scene_source()
-        self.pub_status = publisher(self, c.MOTION_STATUS)
-        self.requests: deque[MotionRequest] = deque()
-        message_subscription(self, c.MOTION_REQUEST, MotionRequest, self.requests.append)
+        self.pub_status = publisher(self, c.MOTION_STATUS_RECORD)
+        self.goals = GoalQueue(self, Move, c.MOVE.name, motion_request, c.MOTION_GOAL_RECORD)
         self.limits = Limits().scaled(self.config.speed, self.config.speed, self.config.speed)
         load_timing()  # toppra's import takes seconds: not inside the first plan
         self.get_logger().info(f"planner ready (scene from {self.config.scene_source.value})")
@@ -106,22 +110,30 @@ class PlannerNode(LoopNode):
         return DepthScene(self, lambda: self.arm.q)
 
     def report(self, status: MotionStatus) -> None:
-        """Publish a status (and log failures)."""
+        """Record a status (and log failures)."""
         publish_message(self.pub_status, status)
-        if status.state is MotionState.FAILED:
-            self.get_logger().warning(f"{status.request_id}: {status.reason}")
+        if status.state in (MotionState.FAILED, MotionState.CANCELED):
+            self.get_logger().warning(f"{status.request_id}: {status.state.value}: "
+                                      f"{status.reason}")
 
     def tick(self) -> None:
-        if self.requests:
-            self.serve(self.requests.popleft())
+        if self.goals.pending:
+            handle, req = self.goals.pending.popleft()
+            status = self.serve(handle, req)
+            self.report(status)
+            self.goals.finish(handle, ENDINGS[status.state], move_result(status))
 
-    def serve(self, req: MotionRequest) -> None:
-        """Plan (sim paused), execute and report one request."""
+    def serve(self, handle: ServerGoalHandle, req: MotionRequest) -> MotionStatus:
+        """Plan (sim paused) and execute one goal; its final status."""
+        def status(state: MotionState, reason: str = "", *times: float) -> MotionStatus:
+            return MotionStatus(req.request_id, state, reason, *times)
+
+        if handle.is_cancel_requested:
+            return status(MotionState.CANCELED, "canceled before it was planned")
         try:
             self.arm.wait_ready_held(10.0, self.scene_source.ready)
         except CraftError as e:
-            self.report(MotionStatus(req.request_id, MotionState.FAILED, str(e)))
-            return
+            return status(MotionState.FAILED, str(e))
         t0 = time.perf_counter()
         pause = self.config.pause_sim
         if pause:
@@ -131,22 +143,20 @@ class PlannerNode(LoopNode):
         except CraftError as e:
             if pause:
                 self.arm.resume()
-            self.report(MotionStatus(req.request_id, MotionState.FAILED, str(e),
-                                     time.perf_counter() - t0))
-            return
+            return status(MotionState.FAILED, str(e), time.perf_counter() - t0)
         planning_s = time.perf_counter() - t0
-        self.report(MotionStatus(req.request_id, MotionState.ACCEPTED, "", planning_s,
-                                 traj.duration))
+        self.report(status(MotionState.ACCEPTED, "", planning_s, traj.duration))
+        handle.publish_feedback(Move.Feedback(planning_s=planning_s, duration_s=traj.duration))
         try:  # sent while held: it starts exactly where planning stopped the clock
-            err = self.arm.execute(traj, hold=pause, tolerance=self.config.goal_tolerance)
+            err = self.arm.execute(traj, hold=pause, tolerance=self.config.goal_tolerance,
+                                   stop=lambda: handle.is_cancel_requested)
         except CraftError as e:
             if pause:
                 self.arm.resume()
-            self.report(MotionStatus(req.request_id, MotionState.FAILED, f"execution: {e}",
-                                     planning_s, traj.duration))
-            return
-        self.report(MotionStatus(req.request_id, MotionState.SUCCEEDED, "", planning_s,
-                                 traj.duration, err))
+            canceled = isinstance(e, GoalCanceledError)
+            return status(MotionState.CANCELED if canceled else MotionState.FAILED,
+                          str(e) if canceled else f"execution: {e}", planning_s, traj.duration)
+        return status(MotionState.SUCCEEDED, "", planning_s, traj.duration, err)
 
     def checker(self, req: MotionRequest, margin: float) -> CollisionChecker:
         """The collision checker of a request (allowed contacts, held object)."""

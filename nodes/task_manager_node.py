@@ -21,7 +21,6 @@ craft_ros.task.
 from __future__ import annotations
 
 import sys
-from typing import Any
 
 from craft_ros.skips import SkipLog
 from craft_ros.task import Counts, EpisodeIds, TaskManagerConfig, scene_seeds
@@ -30,10 +29,10 @@ from msgs_py import contract as c
 from nodes.approach_client import ApproachClient
 from nodes.common import LoopNode, main_for
 from nodes.full_flow import FullFlow
+from nodes.goals import Served
 from nodes.grasp_client import GraspClient
 from nodes.parameters import declare_config
 from nodes.poses import LatestPose
-from nodes.request_channel import RequestChannel
 from nodes.scene_sources import GroundTruthScene
 from nodes.seed_queue import SeedQueueClient
 from nodes.srp_flow import SrpFlow
@@ -46,24 +45,23 @@ class TaskManagerNode(LoopNode):
     def __init__(self) -> None:
         super().__init__("task_manager")
         self.config = cfg = declare_config(self, TaskManagerConfig)
-        # Only full-stage episodes read ground truth (SRP episodes use perception alone); both
-        # kinds listen to every task-side status topic.
+        # Only full-stage episodes read ground truth (SRP episodes use perception alone).
         truth = GroundTruthScene(self) if cfg.kind is EpisodeKind.FULL else None
         self.side = side = TaskSide.of(self, cfg.recorder_timeout_s, truth)
-        grasper = GraspClient(self, side.ids)
-        approaches = ApproachClient(self, side.ids)
         ee = LatestPose(self, c.EE_POSE)
         self.counts = Counts()
         skips = SkipLog(cfg.skip_dir)
         self.ids = episodes = EpisodeIds(cfg.episode_prefix, cfg.split, cfg.taken_ids)
         self.flow: FullFlow | SrpFlow
-        self.servers: tuple[RequestChannel[Any], ...]
+        self.servers: tuple[Served, ...]
         if truth is None:
+            approaches = ApproachClient(self)
             self.flow = SrpFlow(side, cfg, approaches, ee, episodes, self.counts, skips)
-            self.servers = (side.motion.channel, approaches.channel)
+            self.servers = (side.motion, approaches)
         else:
+            grasper = GraspClient(self)
             self.flow = FullFlow(side, cfg, grasper, truth, episodes, self.counts, skips)
-            self.servers = (side.motion.channel, grasper.channel)
+            self.servers = (side.motion, grasper)
 
     def run(self) -> None:
         """Collect every episode, then return (the process exits 0)."""

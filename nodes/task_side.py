@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from craft_ros.motion import RequestIds
 from nodes.arm import ArmInterface
 from nodes.common import LoopNode
 from nodes.motion_client import MotionClient
@@ -16,14 +15,13 @@ from nodes.sim_client import SimClient
 
 @dataclass(frozen=True)
 class TaskSide:
-    """The clients a flow shares; ids is the node's one sequence of request ids."""
+    """The clients a flow shares."""
 
     node: LoopNode
     arm: ArmInterface
     sim: SimClient
     recorder: RecorderClient
     motion: MotionClient
-    ids: RequestIds
 
     @staticmethod
     def of(node: LoopNode, recorder_timeout_s: float, truth: GroundTruthScene | None = None,
@@ -31,7 +29,5 @@ class TaskSide:
         """The clients of a node (truth: settle on ground truth; record: a recorder confirms
         every episode)."""
         arm = ArmInterface(node)
-        ids = RequestIds(node.get_name())
         return TaskSide(node, arm, SimClient(node, arm, truth),
-                        RecorderClient(node, recorder_timeout_s, record),
-                        MotionClient(node, ids), ids)
+                        RecorderClient(node, recorder_timeout_s, record), MotionClient(node))

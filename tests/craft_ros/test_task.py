@@ -9,7 +9,7 @@ import pytest
 from craft_ros.errors import ConfigError, SceneError
 from craft_ros.geometry import Pose
 from craft_ros.grasp_planning import STANDOFF_M, Approach, GraspPlan
-from craft_ros.motion import MotionKind, MotionRequest, RequestIds
+from craft_ros.motion import MotionKind, MotionRequest
 from craft_ros.scene import SettledState
 from craft_ros.task import (
     EVAL_STREAM,
@@ -66,11 +66,6 @@ def test_episode_ids_take_the_first_free_attempt_and_count_retries() -> None:
     assert ids(0, 2) == "ep_train_000000_r2"
     assert ids(1) == "ep_train_000001.a2"
     assert ids.attempt_of(1) == 2
-
-
-def test_request_ids_are_one_sequence() -> None:
-    ids = RequestIds("task_manager")
-    assert [ids(), ids(), ids()] == ["task_manager-1", "task_manager-2", "task_manager-3"]
 
 
 def test_the_task_manager_refuses_evaluation_trials() -> None:
