@@ -75,6 +75,19 @@ def test_service_type_resolves_to_a_real_service_class(service):
         assert deserialize_message(serialize_message(part()), part) == part()
 
 
+@pytest.mark.parametrize("action", ACTIONS, ids=lambda a: a.name)
+def test_action_type_resolves_to_a_real_action_class(action):
+    pkg, kind, name = action.type.split("/")
+    assert kind == "action"
+    cls = msg_class(action.type)
+    assert cls.__name__ == name
+    assert cls.__module__.split(".")[0] == pkg
+    for part in (cls.Goal, cls.Result, cls.Feedback):
+        assert deserialize_message(serialize_message(part()), part) == part()
+    assert TOPIC_NAME.fullmatch(action.name)
+    assert action.name not in TOPICS_BY_NAME
+
+
 def test_msg_class_rejects_malformed_and_unknown_types():
     with pytest.raises(ValueError, match="not enough values to unpack"):
         msg_class("std_msgs/String")
