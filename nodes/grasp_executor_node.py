@@ -65,10 +65,11 @@ class GraspExecutorNode(LoopNode):
         self.arm = ArmInterface(self)
         self.scene_source = GroundTruthScene(self)
         self.pub_status = publisher(self, c.GRASP_STATUS_RECORD)
-        self.goals = GoalQueue(self, Grasp, c.GRASP.name, grasp_request, c.GRASP_GOAL_RECORD)
         s = self.config.speed
         self.limits = Limits().scaled(s, s, s)
         load_timing()
+        # Served last: a client finds the server once the node is about to spin.
+        self.goals = GoalQueue(self, Grasp, c.GRASP.name, grasp_request, c.GRASP_GOAL_RECORD)
 
     def report(self, status: GraspStatus) -> None:
         """Record a status (and log failures)."""

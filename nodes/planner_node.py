@@ -99,9 +99,10 @@ class PlannerNode(LoopNode):
         self.arm = ArmInterface(self)
         self.scene_source: SceneSource = self._make_scene_source()
         self.pub_status = publisher(self, c.MOTION_STATUS_RECORD)
-        self.goals = GoalQueue(self, Move, c.MOVE.name, motion_request, c.MOTION_GOAL_RECORD)
         self.limits = Limits().scaled(self.config.speed, self.config.speed, self.config.speed)
         load_timing()  # toppra's import takes seconds: not inside the first plan
+        # Served last: a client finds the server once the node is about to spin.
+        self.goals = GoalQueue(self, Move, c.MOVE.name, motion_request, c.MOTION_GOAL_RECORD)
         self.get_logger().info(f"planner ready (scene from {self.config.scene_source.value})")
 
     def _make_scene_source(self) -> SceneSource:

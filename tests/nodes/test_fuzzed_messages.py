@@ -1,24 +1,28 @@
-"""Malformed messages on every JSON String topic: each node logs and drops them, and lives on.
+"""Malformed messages on every JSON String topic a node reads, and malformed goals to every
+craft action and service: each node logs and drops (or rejects) them, and lives on.
 
 A real collection graph (sim, recorder, planner, grasp executor, task manager, plus the
-approach sampler) records one episode while a probe floods every JSON topic with garbage.
-The episode must still complete and verify, no node may die, every subscriber must have
-logged the drop with the topic's name, and the sampler must still answer a valid request.
+approach sampler) records one episode while a probe floods every JSON topic with garbage and
+sends malformed Move and Grasp goals and SampleApproach requests. The episode must still
+complete and verify, no node may die, every subscriber must have logged the drop with the
+topic's name, every malformed goal must be rejected (the reason logged by its server), and
+the sampler must still answer a valid request.
 """
 
 from __future__ import annotations
 
-import contextlib
 import io
 import json
 import time
 
 import pytest
+from craft_msgs.action import Grasp, Move
+from craft_msgs.srv import SampleApproach
+from geometry_msgs.msg import Pose
+from rclpy.action import ActionClient
 from std_msgs.msg import String
 
-from craft_ros.approach import ApproachRequest, ApproachResult
 from craft_ros.bags.reader import verify_bag
-from craft_ros.codec import CodecError
 from craft_ros.types import EpisodeKind
 from launch_py.description import LaunchDescription, NodeSpec
 from launch_py.graphs import collect_full_graph
@@ -26,6 +30,7 @@ from launch_py.launcher import ExitReason
 from msgs_py import contract as c
 from nodes.common import qos_profile
 from runs.collection import CollectConfig, ensure_labels
+from tests.conftest import subscribed_topics_when_up
 
 pytestmark = pytest.mark.graph
 
@@ -46,19 +51,36 @@ GARBAGE = (
 # Who must log a drop for each topic (node name -> topics it subscribes to).
 SUBSCRIBERS = {
     "recorder": (c.EPISODE,),
-    "planner": (c.MOTION_REQUEST,),
-    "grasp_executor": (c.GRASP_REQUEST,),
-    "task_manager": (c.MOTION_STATUS, c.GRASP_STATUS, c.APPROACH_RESULT, c.RECORDER_STATUS),
-    "approach_sampler": (c.APPROACH_REQUEST, c.DETECTION),
+    "task_manager": (c.RECORDER_STATUS,),
+    "approach_sampler": (c.DETECTION,),
 }
+NAN = float("nan")
 
 
-def answered(results: list[String]) -> set[str]:
-    ids = set()
-    for m in results:
-        with contextlib.suppress(CodecError):  # the probe hears its own garbage too
-            ids.add(ApproachResult.from_json(m.data).request_id)
-    return ids
+def pose(x: float = 0.4, w: float = 1.0) -> Pose:
+    p = Pose()
+    p.position.x, p.position.z, p.orientation.w = x, 0.3, w
+    return p
+
+
+BAD_MOVES = (
+    Move.Goal(kind="teleport", target=pose()),
+    Move.Goal(kind="", target=pose()),
+    Move.Goal(kind="free", target=pose(x=NAN)),
+    Move.Goal(kind="free", target=pose(w=0.0)),  # zero quaternion
+    Move.Goal(kind="linear", target=pose(), speed=0.0),
+    Move.Goal(kind="linear", target=pose(), speed=NAN),
+    Move.Goal(kind="free", target=pose(), joint_goal=[0.0, 1.0, 2.0]),
+    Move.Goal(kind="free", target=pose(), joint_goal=[float("inf")] * 7),
+    Move.Goal(kind="free", target=pose(), gripper_width=-1.0),
+)
+BAD_GRASPS = (
+    Grasp.Goal(grasp=pose(x=NAN), target="red_cube"),
+    Grasp.Goal(grasp=pose(), target=""),
+    Grasp.Goal(grasp=pose(), target="red_cube", lift_height=-1.0),
+    Grasp.Goal(grasp=pose(), target="red_cube", close_width=NAN),
+)
+BAD_SAMPLES = (SampleApproach.Request(seed=[-1]),)
 
 
 @pytest.mark.timeout(900)
@@ -78,8 +100,15 @@ def test_every_node_drops_malformed_messages_and_keeps_working(tmp_path, launch,
     topics = [t for ts in SUBSCRIBERS.values() for t in ts]
     pubs = {t.name: probe.node.create_publisher(String, t.name, qos_profile(t.qos))
             for t in topics}
-    results = probe.subscribe(c.APPROACH_RESULT)
-    probe.spin_for(3.0)  # discovery
+    move = ActionClient(probe.node, Move, c.MOVE.name)
+    grasp = ActionClient(probe.node, Grasp, c.GRASP.name)
+    sampler = probe.node.create_client(SampleApproach, c.SAMPLE_APPROACH.name)
+    servers = ("planner", "grasp_executor", "approach_sampler")
+    assert probe.spin_until(lambda: move.server_is_ready() and grasp.server_is_ready()
+                            and sampler.service_is_ready() and all(
+                                subscribed_topics_when_up(launcher, n) for n in servers), 120)
+    goals: list = []
+    answers: list = []
     deadline = time.monotonic() + 600
     rounds = 0
     while launcher.poll() is None and time.monotonic() < deadline:
@@ -87,20 +116,33 @@ def test_every_node_drops_malformed_messages_and_keeps_working(tmp_path, launch,
             for topic in topics:
                 for text in GARBAGE:
                     pubs[topic.name].publish(String(data=text))
+            goals += [move.send_goal_async(g) for g in BAD_MOVES]
+            goals += [grasp.send_goal_async(g) for g in BAD_GRASPS]
+            answers += [sampler.call_async(r) for r in BAD_SAMPLES]
             rounds += 1
             if rounds == 3:  # the sampler still serves a valid request after the garbage
-                pubs[c.APPROACH_REQUEST.name].publish(
-                    String(data=ApproachRequest("probe-1").to_json()))
+                valid = sampler.call_async(SampleApproach.Request())
         probe.spin_for(1.0)
     reason = launcher.poll()
     assert reason is ExitReason.CLEAN, "\n".join(launcher.events[-3:])
     alive = {n for n, p in launcher.processes.items() if p.returncode is None}
-    assert alive == set(SUBSCRIBERS) - {"task_manager"} | {"sim"}, launcher.events
+    assert alive == {"sim", "recorder", "planner", "grasp_executor", "approach_sampler"}, \
+        launcher.events
     bag = out / "ep_train_000000"
     assert verify_bag(bag).ok, verify_bag(bag).problems
-    assert probe.spin_until(lambda: "probe-1" in answered(results), 60)
+    assert probe.spin_until(lambda: all(f.done() for f in (valid, *goals, *answers)), 60)
+    assert not [f for f in goals if f.result().accepted]
+    assert not [f for f in answers if f.result().ok]
+    assert all("malformed request" in f.result().reason for f in answers)
+    assert valid.result().reason  # answered (no detector here: no detection to sample from)
     for node, node_topics in SUBSCRIBERS.items():
         log = (launcher.log_dir / f"{node}.log").read_text()
         assert "Traceback" not in log, (node, log[-2000:])
         for topic in node_topics:
             assert f"dropped malformed message on {topic.name}" in log, (node, topic.name)
+    for node, problem in (("planner", f"rejected goal on {c.MOVE.name}"),
+                          ("grasp_executor", f"rejected goal on {c.GRASP.name}"),
+                          ("approach_sampler", f"refused request on {c.SAMPLE_APPROACH.name}")):
+        log = (launcher.log_dir / f"{node}.log").read_text()
+        assert "Traceback" not in log, (node, log[-2000:])
+        assert log.count(problem) >= 3, (node, problem)
