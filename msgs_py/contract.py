@@ -76,6 +76,12 @@ class Topic:
 
 GROUND_TRUTH_PREFIX = "/sim/"
 
+
+def record_topic(name: str, what: str) -> Topic:
+    """A topic on which a craft server records, as JSON, what its action or service was asked
+    or answered: bags hold it (rosbag2 records neither actions nor services in Jazzy)."""
+    return Topic(name, "std_msgs/msg/String", COMMAND_QOS, Provider.CRAFT, f"record of {what}")
+
 # Frames (REP-105): the robot base is the fixed frame of everything craft publishes.
 BASE_FRAME = "panda_link0"
 EE_FRAME = "panda_hand_tcp"  # between the fingertips, z along the approach
@@ -161,14 +167,12 @@ TARGET = Topic("/craft/target", "geometry_msgs/msg/PointStamped", SENSOR_QOS, Pr
 DETECTION = Topic("/craft/detection", "std_msgs/msg/String", SENSOR_QOS, Provider.CRAFT,
                   "detector report per table frame: JSON {target, found, position, "
                   "confidence, box, reason}")
-APPROACH_REQUEST_RECORD = Topic(
-    "/craft/approach/request_record", "std_msgs/msg/String", COMMAND_QOS, Provider.CRAFT,
-    "record of each SampleApproach request the sampler took: JSON ApproachRequest "
-    "{request_id, after_ns, seed} (rosbag2 cannot record services)")
-APPROACH_RESULT_RECORD = Topic(
-    "/craft/approach/result_record", "std_msgs/msg/String", COMMAND_QOS, Provider.CRAFT,
-    "record of each SampleApproach answer: JSON ApproachResult {request_id, ok, pose, q, "
-    "reason, ...}")
+APPROACH_REQUEST_RECORD = record_topic(
+    "/craft/approach/request_record", "each SampleApproach request the sampler took: JSON "
+    "ApproachRequest {request_id, after_ns, seed} (rosbag2 cannot record services)")
+APPROACH_RESULT_RECORD = record_topic(
+    "/craft/approach/result_record", "each SampleApproach answer: JSON ApproachResult "
+    "{request_id, ok, pose, q, reason, ...}")
 RECORDER_STATUS = Topic("/craft/recorder/status", "std_msgs/msg/String", LATCHED_QOS,
                         Provider.CRAFT, "recorder state: JSON {state: idle|recording|error, "
                         "episode_id, bag, reason}", record=False)
@@ -192,21 +196,17 @@ ARM_GOAL = Topic("/arm/goal_trajectory", "trajectory_msgs/msg/JointTrajectory", 
                  "at its bag time")
 
 
-MOTION_GOAL_RECORD = Topic(
-    "/craft/motion/goal_record", "std_msgs/msg/String", COMMAND_QOS, Provider.CRAFT,
-    "record of each Move goal the planner accepted: JSON MotionRequest, request_id = the goal "
-    "id (rosbag2 cannot record actions in Jazzy)")
-MOTION_STATUS_RECORD = Topic(
-    "/craft/motion/status_record", "std_msgs/msg/String", COMMAND_QOS, Provider.CRAFT,
-    "record of each Move goal's progress: JSON MotionStatus (accepted = planned and executing, "
-    "then succeeded, failed + reason, or canceled)")
-GRASP_GOAL_RECORD = Topic(
-    "/craft/grasp/goal_record", "std_msgs/msg/String", COMMAND_QOS, Provider.CRAFT,
-    "record of each Grasp goal the grasp executor accepted: JSON GraspRequest (g_app to g, "
-    "close, lift), request_id = the goal id")
-GRASP_STATUS_RECORD = Topic(
-    "/craft/grasp/status_record", "std_msgs/msg/String", COMMAND_QOS, Provider.CRAFT,
-    "record of each Grasp goal's end: JSON GraspStatus")
+MOTION_GOAL_RECORD = record_topic(
+    "/craft/motion/goal_record", "each Move goal the planner accepted: JSON MotionRequest, "
+    "request_id = the goal id (rosbag2 cannot record actions in Jazzy)")
+MOTION_STATUS_RECORD = record_topic(
+    "/craft/motion/status_record", "each Move goal's progress: JSON MotionStatus (accepted = "
+    "planned and executing, then succeeded, failed + reason, or canceled)")
+GRASP_GOAL_RECORD = record_topic(
+    "/craft/grasp/goal_record", "each Grasp goal the grasp executor accepted: JSON "
+    "GraspRequest (g_app to g, close, lift), request_id = the goal id")
+GRASP_STATUS_RECORD = record_topic(
+    "/craft/grasp/status_record", "each Grasp goal's end: JSON GraspStatus")
 
 
 def camera_topics(camera: str) -> tuple[Topic, ...]:

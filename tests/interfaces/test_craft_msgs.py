@@ -3,15 +3,11 @@ serialization unchanged, and shows on the ROS graph under its package's name."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import pytest
-import rclpy
 from builtin_interfaces.msg import Time
 from craft_msgs.action import Grasp, Move
 from craft_msgs.srv import SampleApproach
 from geometry_msgs.msg import Point, Pose
-from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
@@ -57,18 +53,6 @@ def test_optional_fields_hold_at_most_one_value() -> None:
 
     with pytest.raises(_rclpy.RMWError, match="serialize"):  # the bound is checked in CDR
         serialize_message(SampleApproach.Request(seed=[1, 2]))
-
-
-@pytest.fixture(scope="module")
-def node() -> Iterator[Node]:
-    context = Context()
-    rclpy.init(context=context, domain_id=232)
-    node = rclpy.create_node("craft_msgs_probe", context=context)
-    try:
-        yield node
-    finally:
-        node.destroy_node()
-        rclpy.shutdown(context=context)
 
 
 def test_the_graph_names_the_types_of_craft_msgs(node: Node) -> None:

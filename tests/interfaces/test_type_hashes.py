@@ -9,12 +9,9 @@ computed from the upstream definitions: control_msgs 5.8.0, franka_ros2's franka
 from __future__ import annotations
 
 import importlib
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-import rclpy
-from rclpy.context import Context
 from rclpy.node import Node
 from rosbags.typesys import Stores, get_typestore
 
@@ -39,18 +36,6 @@ def python_class(type_name: str) -> type:
         action, part = name.rsplit("_", 1)
         return getattr(getattr(module, action), part)  # type: ignore[no-any-return]
     return getattr(module, name)  # type: ignore[no-any-return]
-
-
-@pytest.fixture(scope="module")
-def node() -> Iterator[Node]:
-    context = Context()
-    rclpy.init(context=context, domain_id=231)
-    node = rclpy.create_node("hash_probe", context=context)
-    try:
-        yield node
-    finally:
-        node.destroy_node()
-        rclpy.shutdown(context=context)
 
 
 @pytest.mark.parametrize(("type_name", "expected"), sorted(expected_hashes().items()))

@@ -64,28 +64,18 @@ def test_topic_type_resolves_to_a_real_message_class(topic):
     assert deserialize_message(serialize_message(instance), cls) == instance
 
 
-@pytest.mark.parametrize("service", SERVICES, ids=lambda s: s.name)
-def test_service_type_resolves_to_a_real_service_class(service):
-    pkg, kind, name = service.type.split("/")
-    assert kind == "srv"
-    cls = msg_class(service.type)
+@pytest.mark.parametrize("entry", [*SERVICES, *ACTIONS], ids=lambda e: e.name)
+def test_service_and_action_types_resolve_to_real_classes(entry):
+    pkg, kind, name = entry.type.split("/")
+    assert kind == ("srv" if entry in SERVICES else "action")
+    cls = msg_class(entry.type)
     assert cls.__name__ == name
     assert cls.__module__.split(".")[0] == pkg
-    for part in (cls.Request, cls.Response):
+    parts = (cls.Request, cls.Response) if kind == "srv" else (cls.Goal, cls.Result, cls.Feedback)
+    for part in parts:
         assert deserialize_message(serialize_message(part()), part) == part()
-
-
-@pytest.mark.parametrize("action", ACTIONS, ids=lambda a: a.name)
-def test_action_type_resolves_to_a_real_action_class(action):
-    pkg, kind, name = action.type.split("/")
-    assert kind == "action"
-    cls = msg_class(action.type)
-    assert cls.__name__ == name
-    assert cls.__module__.split(".")[0] == pkg
-    for part in (cls.Goal, cls.Result, cls.Feedback):
-        assert deserialize_message(serialize_message(part()), part) == part()
-    assert TOPIC_NAME.fullmatch(action.name)
-    assert action.name not in TOPICS_BY_NAME
+    assert TOPIC_NAME.fullmatch(entry.name)
+    assert entry.name not in TOPICS_BY_NAME
 
 
 def test_msg_class_rejects_malformed_and_unknown_types():
