@@ -1,6 +1,6 @@
 """The planner's Move action against a real sim: a malformed goal is rejected with its reason
-logged, a canceled goal stops the arm and says so, and a restarted planner starts with no goal
-(nothing replays an old request to it)."""
+logged, a canceled goal stops the arm and says so, a task-side client that times out cancels
+its goal, and a restarted planner starts with no goal (nothing replays an old request to it)."""
 
 from __future__ import annotations
 
@@ -11,17 +11,21 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import rclpy
 from action_msgs.msg import GoalStatus
 from craft_msgs.action import Move
 from rclpy.action import ActionClient
 
-from craft_ros.motion import MotionRequest, MotionState, MotionStatus
+from craft_ros import task
+from craft_ros.motion import MotionKind, MotionRequest, MotionState, MotionStatus
 from launch_py.description import LaunchDescription, NodeSpec, OnExit
 from launch_py.graphs import collection_sim
 from launch_py.launcher import Launcher
 from msgs_py import contract as c
 from msgs_py.messages import from_time
-from nodes.common import UP_MARK
+from nodes.common import UP_MARK, LoopNode, NodeTimeoutError
+from nodes.motion_client import MotionClient
+from nodes.poses import pose_of
 from tests.conftest import Probe
 
 pytestmark = [pytest.mark.graph, pytest.mark.timeout(300)]
@@ -33,7 +37,8 @@ class Graph:
     def __init__(self, log_dir: Path) -> None:
         sim = collection_sim()
         sim = NodeSpec(sim.module, sim.name, parameter_files=sim.parameter_files,
-                       parameters={**sim.parameters, "cameras_enabled": False},
+                       parameters={**sim.parameters, "cameras_enabled": False,
+                                   "real_time_factor": 1.0},  # a wall timeout to race
                        use_sim_time=False)
         planner = NodeSpec("nodes.planner_node", "planner", on_exit=OnExit.RESTART)
         self.launcher = Launcher(LaunchDescription("planner_goals", (sim, planner)),
@@ -144,6 +149,31 @@ def test_a_canceled_goal_stops_the_arm_and_says_canceled(graph: Graph) -> None:
     assert abs(graph.q()[0] - stopped) < 0.01
     handle = graph.send(graph.goal(-0.2))  # and the next goal is served
     assert graph.result(handle).status == GoalStatus.STATUS_SUCCEEDED
+
+
+def test_a_client_that_times_out_cancels_its_goal(graph: Graph) -> None:
+    """The task side's MotionClient, given up waiting, leaves no goal running."""
+    rclpy.init(domain_id=graph.launcher.domain_id)
+    node = LoopNode("impatient_client")
+    try:
+        client = MotionClient(node, timeout_s=0.5)
+        client.wait_served(30.0)
+        q = graph.q()
+        q[0] += 2.0  # seconds of motion
+        with pytest.raises(NodeTimeoutError):
+            client.move(task.Move(MotionKind.FREE, pose_of(graph.ee[-1]), tuple(q)),
+                        task.Timings())
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+
+    def ended() -> list[MotionStatus]:
+        goals = (MotionRequest.from_json(m.data) for m in graph.goal_records)
+        ids = [g.request_id for g in goals if g.joint_goal == tuple(q)]
+        return [s for i in ids for s in graph.statuses(i) if s.state is not MotionState.ACCEPTED]
+
+    assert graph.probe.spin_until(lambda: bool(ended()), 60)
+    assert [s.state for s in ended()] == [MotionState.CANCELED], ended()
 
 
 def test_a_restarted_planner_does_not_replay_an_old_goal(graph: Graph) -> None:
