@@ -26,12 +26,14 @@ from craft_ros.collision import CollisionChecker, PlanningScene
 from craft_ros.errors import CraftError
 from craft_ros.geometry import Pose, matrix_to_quat
 from craft_ros.grasp_planning import (
+    NO_STANDOFF,
     GraspSelection,
     OffsetRanges,
     grasp_approaches,
     grasp_contacts,
     object_box,
     resting_pose,
+    solve_standoff,
 )
 from craft_ros.grasps import Grasp
 from craft_ros.kinematics import IKError, IKOptions, solve_ik
@@ -82,10 +84,13 @@ class ApproachResult(Message):
     label_index: int = -1  # LABELS: the grasp label whose g_app this is
     object_yaw: float | None = None  # LABELS: the target's yaw assumed (drawn from the seed)
     grasp: Pose | None = None  # LABELS: g of that label
+    q_standoff: tuple[float, ...] = ()  # LABELS: an IK solution at the relaxed stand-off
 
     def __post_init__(self) -> None:
         if self.ok and (self.pose is None or len(self.q) != 7):
             raise CodecError("an ok approach result needs a pose and 7 joint values q")
+        if self.q_standoff and len(self.q_standoff) != 7:
+            raise CodecError(f"q_standoff needs 7 values, got {len(self.q_standoff)}")
 
 
 @dataclass(frozen=True)
@@ -108,6 +113,9 @@ class ApproachPose:
     label_index: int = -1  # the grasp label g_app was drawn from (-1: around the target)
     object_yaw: float | None = None  # the yaw assumed for the target (labels only)
     grasp: Pose | None = None  # g of that label (labels only)
+    # labels only: an IK solution at the relaxed approach's stand-off (STANDOFF_M behind g_app
+    # along the approach axis), so the SRP path can start there as the full-stage one does
+    q_standoff: tuple[float, ...] = ()
 
 
 def facing(position: FloatArray, target: FloatArray, roll: float) -> Pose:
@@ -201,14 +209,21 @@ def sample_label_approach(
         grasp_checker = CollisionChecker(with_target, margin=0.005, gripper_width=0.08,
                                          allowed=grasp_contacts(target))
         free_checker = CollisionChecker(with_target, margin=margin)
-        found = next(grasp_approaches(labels, pose, grasp_checker, free_checker, q_seed, rng,
+        for found in grasp_approaches(labels, pose, grasp_checker, free_checker, q_seed, rng,
                                       ranges or OffsetRanges(), counts=counts,
-                                      selection=selection, target=target), None)
-        tries += sum(v for k, v in counts.items() if k.startswith("no IK"))
-        if found is not None:
+                                      selection=selection, target=target):
+            # The full-stage plan solves the stand-off too (plan_grasp): a g_app whose
+            # stand-off has no collision-free IK would only be discarded by the planner.
+            try:
+                _, qs = solve_standoff(found, free_checker, rng)
+            except IKError:
+                counts[NO_STANDOFF] = counts.get(NO_STANDOFF, 0) + 1
+                continue
+            tries += sum(v for k, v in counts.items() if k.startswith("no IK"))
             return ApproachPose(found.approach, found.q_approach,
                                 float(np.linalg.norm(np.array(found.approach.position) - t)),
-                                tries + 1, found.label_index, yaw, found.grasp)
+                                tries + 1, found.label_index, yaw, found.grasp, qs)
+        tries += sum(v for k, v in counts.items() if k.startswith("no IK"))
     why = ", ".join(f"{k}: {v}" for k, v in counts.items() if v)
     raise ApproachError(f"no label of {target} at {np.round(t, 3).tolist()} gives a reachable, "
                         f"collision-free g_app in {yaw_tries} yaws (last: {why or 'none'})")

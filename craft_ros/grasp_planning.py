@@ -256,6 +256,19 @@ def grasp_approaches(
                             tuple(float(v) for v in qa), poses[idx])
 
 
+NO_STANDOFF = "no IK or collision at stand-off"
+
+
+def solve_standoff(ga: GraspApproach, checker: CollisionChecker, rng: np.random.Generator,
+                   standoff: float = STANDOFF_M) -> tuple[Pose, tuple[float, ...]]:
+    """The relaxed approach's stand-off (standoff m behind g_app along the approach axis) and
+    a collision-free IK solution there, from g_app's; IKError if there is none."""
+    stand = ga.approach * Pose((0.0, 0.0, -standoff))
+    qs = solve_ik(stand, np.array(ga.q_approach), rng, IKOptions(n_seeds=6, max_iterations=80),
+                  accept=checker.is_valid)
+    return stand, tuple(float(v) for v in qs)
+
+
 def plan_grasp(
     labels: Sequence[Grasp],
     target: str,
@@ -288,16 +301,13 @@ def plan_grasp(
                                      allowed=grasp_contacts(target))
     free_checker = CollisionChecker(scene, margin=0.01)
     counts: dict[str, int] = {}
-    ik = IKOptions(n_seeds=6, max_iterations=80)
     for ga in grasp_approaches(labels, object_poses[target], grasp_checker, free_checker,
                                q_start, rng, ranges, max_candidates, max_approach_up, counts,
                                selection, target):
-        stand = ga.approach * Pose((0.0, 0.0, -standoff))
         try:
-            qs = solve_ik(stand, np.array(ga.q_approach), rng, ik, accept=free_checker.is_valid)
+            stand, qs = solve_standoff(ga, free_checker, rng, standoff)
         except IKError:
-            counts["no IK or collision at stand-off"] = \
-                counts.get("no IK or collision at stand-off", 0) + 1
+            counts[NO_STANDOFF] = counts.get(NO_STANDOFF, 0) + 1
             continue
         gm = ga.grasp_matrix
         yaw = math.atan2(gm[1, 1], gm[0, 1])  # keep the closing axis' heading over the tray
@@ -307,7 +317,7 @@ def plan_grasp(
             target=target, label_index=ga.label_index, grasp=ga.grasp, offset=ga.offset,
             approach=ga.approach, standoff=stand, lift=_lifted(ga.grasp, lift),
             above_tray=above, release=_lifted(above, -0.08), q_grasp=ga.q_grasp,
-            q_approach=ga.q_approach, q_standoff=tuple(float(v) for v in qs),
+            q_approach=ga.q_approach, q_standoff=qs,
             width=labels[ga.label_index].width)
     tried = ", ".join(f"{k}: {v}" for k, v in counts.items() if v)
     top = max(counts, key=lambda k: counts[k]) if any(counts.values()) else "none tried"

@@ -256,12 +256,13 @@ def approach_moves(approach: Approach, plan: GraspPlan) -> tuple[Move, ...]:
     return (Move(MotionKind.LINEAR, plan.approach),)
 
 
-def srp_approach_moves(approach: Approach, pose: Pose, q: tuple[float, ...]
-                       ) -> tuple[Move, ...]:
-    """SRP-only: the moves to a sampled g_app (IK solution q), the path shaped as the
-    full-stage approach_moves shape it, so the last centimetres before g_app agree."""
+def srp_approach_moves(approach: Approach, pose: Pose, q: tuple[float, ...],
+                       q_standoff: tuple[float, ...] = ()) -> tuple[Move, ...]:
+    """SRP-only: the moves to a sampled g_app (IK solution q; q_standoff at the relaxed
+    stand-off, if the sampler solved it), the path shaped as the full-stage approach_moves
+    shape it, so the last centimetres before g_app agree."""
     if approach is Approach.RELAXED_LINEAR:
-        return (Move(MotionKind.FREE, pose * Pose((0.0, 0.0, -STANDOFF_M))),
+        return (Move(MotionKind.FREE, pose * Pose((0.0, 0.0, -STANDOFF_M)), q_standoff),
                 Move(MotionKind.LINEAR, pose))
     return (Move(MotionKind.FREE, pose, q),)
 

@@ -131,7 +131,7 @@ class ApproachSamplerNode(LoopNode):
                               tries=ap.tries, target=report.position,
                               detection_stamp_ns=report.stamp_ns, source=self.config.source,
                               label_index=ap.label_index, object_yaw=ap.object_yaw,
-                              grasp=ap.grasp)
+                              grasp=ap.grasp, q_standoff=ap.q_standoff)
 
     def sample(self, report: DetectionReport, rng: np.random.Generator) -> ApproachPose:
         """An approach pose for a detection, the configured way."""

@@ -126,7 +126,8 @@ def sample_response(result: ApproachResult) -> SampleApproach.Response:
         source=result.source.value if result.source is not None else "",
         label_index=result.label_index,
         object_yaw=[] if result.object_yaw is None else [result.object_yaw],
-        grasp=[] if result.grasp is None else [pose_msg(result.grasp)])
+        grasp=[] if result.grasp is None else [pose_msg(result.grasp)],
+        q_standoff=[float(v) for v in result.q_standoff])
 
 
 def approach_result(msg: SampleApproach.Response) -> ApproachResult:
@@ -140,4 +141,5 @@ def approach_result(msg: SampleApproach.Response) -> ApproachResult:
         "detection_stamp_ns": from_time(msg.detection_stamp),
         "source": msg.source or None, "label_index": msg.label_index,
         "object_yaw": msg.object_yaw[0] if len(msg.object_yaw) else None,
-        "grasp": _pose(msg.grasp[0]) if len(msg.grasp) else None})
+        "grasp": _pose(msg.grasp[0]) if len(msg.grasp) else None,
+        "q_standoff": list(msg.q_standoff)})

@@ -93,7 +93,7 @@ class SrpFlow:
         recorder.begin(summary)
         pose = result.pose
         try:
-            for move in srp_approach_moves(cfg.approach, pose, result.q):
+            for move in srp_approach_moves(cfg.approach, pose, result.q, result.q_standoff):
                 side.motion.move(move, timings)
         except EpisodeFailedError as e:
             self.counts.discarded += 1

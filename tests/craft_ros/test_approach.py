@@ -19,6 +19,7 @@ from craft_ros.catalog import get_object
 from craft_ros.collision import Box, CollisionChecker, PlanningScene
 from craft_ros.geometry import Pose
 from craft_ros.grasp_planning import (
+    STANDOFF_M,
     GraspSelection,
     OffsetRanges,
     object_box,
@@ -123,6 +124,11 @@ def test_label_approaches_are_g_app_of_a_label_times_the_papers_offset(can_label
     assert np.linalg.norm(np.array(reached.position) - np.array(ap.pose.position)) < 1e-3
     with_can = scene.with_box(object_box("yellow_can", obj, pad=0.005))
     assert CollisionChecker(with_can, margin=0.01).is_valid(np.array(ap.q))
+    # and so is the relaxed approach's stand-off behind it, as the full-stage plan solves it
+    stand = ap.pose * Pose((0.0, 0.0, -STANDOFF_M))
+    at_stand = fk_pose(np.array(ap.q_standoff))
+    assert np.linalg.norm(np.array(at_stand.position) - np.array(stand.position)) < 1e-3
+    assert CollisionChecker(with_can, margin=0.01).is_valid(np.array(ap.q_standoff))
     assert ap.distance == pytest.approx(float(np.linalg.norm(np.array(ap.pose.position) - CAN_AT)))
 
 

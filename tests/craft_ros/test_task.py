@@ -147,6 +147,9 @@ def test_srp_approaches_are_shaped_like_the_full_stage_ones():
     q = (0.0,) * 7
     free, linear = srp_approach_moves(Approach.RELAXED_LINEAR, g_app, q)
     assert (free.kind, linear.kind) == (MotionKind.FREE, MotionKind.LINEAR)
+    assert free.joint_goal == ()  # no stand-off solution given: the planner solves IK
+    stand_q = tuple(v + 1 for v in q)
+    assert srp_approach_moves(Approach.RELAXED_LINEAR, g_app, q, stand_q)[0].joint_goal == stand_q
     assert linear.target == g_app
     assert free.target.position == pytest.approx((0.5, 0.0, 0.15 + STANDOFF_M))
     (only,) = srp_approach_moves(Approach.RANDOM_DIRECTION, g_app, q)
