@@ -64,7 +64,9 @@ class SamplerConfig:
         "demonstrations it must match (any; top_down: nearest the top-down grasp; "
         "canonical: nearest the target's canonical grasp)",
         live=True)
-    detection_timeout_s: float = param(10.0, "wall seconds to wait for a detection", lo=0.0,
+    # The sim holds for the detector, so this only guards against a dead one: a loaded 2-core
+    # machine's first report after a graph (re)start took over 10 s.
+    detection_timeout_s: float = param(30.0, "wall seconds to wait for a detection", lo=0.0,
                                        live=True)
 
     def __post_init__(self) -> None:
