@@ -302,6 +302,9 @@ def test_full_disk_is_one_line_keeps_what_was_done_and_resume_completes(tmp_path
         wait_for(lambda: recording(out, but="ep_train_000000"), 2 * EPISODE_TIMEOUT,
                  "the second episode to record", run)
         second = recording(out, but="ep_train_000000")
+        # the disk fills during the second episode, once the first is closed for good
+        wait_for(lambda: status(out / "ep_train_000000") is BagStatus.COMPLETE, EPISODE_TIMEOUT,
+                 "the first episode to be complete", run)
         filler = fill(disk)
     code = run.wait(EPISODE_TIMEOUT)
     err = run.err()
