@@ -7,7 +7,7 @@ episodes, the interrupted scene collected again as a new attempt (ep_train_00000
 
 The faults hit SRP-only collections (the same pool, recorder, sim and planner, in a third of
 a full-stage episode's wall time); the freeze test also freezes the grasp executor of a
-full-stage one.
+full-stage one, and the full disk hits a full-stage episode (long enough to fill the disk in).
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ pytestmark = pytest.mark.graph
 CRAFT = [sys.executable, "-c", "from craft_cli.main import main; main()"]
 EPISODE_TIMEOUT = 400.0  # wall seconds for one episode on a loaded 2-core machine
 SRP_DATA = 500_000  # bytes: an SRP bag past its opening (a discarded attempt stays below)
+FULL_DATA = 2_000_000  # bytes: a full-stage bag past its opening
 
 
 class Run:
@@ -296,12 +297,15 @@ def test_full_disk_is_one_line_keeps_what_was_done_and_resume_completes(tmp_path
     disk, limit = small_disk
     out = disk / "d"
     n = 1 if limit else 2  # a per-file limit fails the first episode, a full disk the second
-    run = Run(out, "--episodes", str(n), "--seed", "0", preexec=limit, logs=tmp_path)
+    # Full-stage: the disk must fill while the second episode still has seconds to record
+    # (an SRP-only one may close before the filler is written).
+    run = Run(out, "--episodes", str(n), "--seed", "0", preexec=limit, logs=tmp_path,
+              mode="full")
     second = ""
     if limit is None:
-        wait_for(lambda: recording(out, but="ep_train_000000"), 2 * EPISODE_TIMEOUT,
-                 "the second episode to record", run)
-        second = recording(out, but="ep_train_000000")
+        wait_for(lambda: recording(out, but="ep_train_000000", min_bytes=FULL_DATA),
+                 2 * EPISODE_TIMEOUT, "the second episode to record", run)
+        second = recording(out, but="ep_train_000000", min_bytes=FULL_DATA)
         # the disk fills during the second episode, once the first is closed for good
         wait_for(lambda: status(out / "ep_train_000000") is BagStatus.COMPLETE, EPISODE_TIMEOUT,
                  "the first episode to be complete", run)
@@ -324,7 +328,8 @@ def test_full_disk_is_one_line_keeps_what_was_done_and_resume_completes(tmp_path
         assert status(out / "ep_train_000000") is BagStatus.COMPLETE
         assert verify_bag(out / "ep_train_000000").ok
         filler.unlink(missing_ok=True)
-    again = collect(out, "--episodes", str(n), "--seed", "0", "--resume", logs=tmp_path)
+    again = collect(out, "--episodes", str(n), "--seed", "0", "--resume", logs=tmp_path,
+                    mode="full")
     assert again.proc.returncode == 0, again.err()[-3000:]
     complete = assert_n_complete_verified(out, n)
     assert complete[-1].startswith(f"{second or 'ep_train_000000'}.a")
@@ -363,7 +368,7 @@ def test_a_frozen_node_never_yields_a_complete_bag_with_a_gap(tmp_path):
     runs = {"srp": Run(srp, "--episodes", "3", "--seed", "20", mode="srp"),
             "full": Run(full, "--episodes", "1", "--seed", "0", mode="full")}
     plans = {"srp": (("recorder_node", "sim_node", "planner_node"), 150_000),
-             "full": (("grasp_executor_node",), 2_000_000)}
+             "full": (("grasp_executor_node",), FULL_DATA)}
     hits: dict[str, list[str]] = {}
     errors: list[BaseException] = []
 
