@@ -197,3 +197,51 @@ def test_an_evaluation_interrupted_on_ray_resumes_locally_without_rerunning_a_tr
     assert sorted(t["seed"] for t in report["trials"]) == seeds
     assert report["overall"]["trials"] == 2
     assert len(local.read_text().splitlines()) == 1  # only the missing trial ran
+
+
+@pytest.mark.graph
+@pytest.mark.timeout(600)
+def test_an_evaluation_graph_whose_node_dies_reruns_its_trial_as_a_new_attempt(
+        mix: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """SIGKILL of the policy node mid-trial: the pool restarts the eval graph (one restart
+    policy), the trial runs again under a new attempt's name, the interrupted bag is kept."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from craft_ros.bags.layout import list_bags, read_sidecar
+    from craft_ros.episode import BagStatus
+    from tests.craft_cli.test_faults import node_pids
+
+    code, _, err = craft_inprocess(capsys, "train", mix, "--out", tmp_path / "run",
+                                   "--policy", "state", "--steps", 20)
+    assert code == 0, err
+    out = tmp_path / "eval"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from craft_cli.main import main; main()", "eval",
+         str(tmp_path / "run"), "--split", "test", "--trials", "1", "--workers", "1",
+         "--max-trial-s", "6", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        end = time.monotonic() + 300
+        while not (out.is_dir() and any(read_sidecar(b).status is BagStatus.RECORDING
+                                        for b in list_bags(out))):
+            assert proc.poll() is None, proc.communicate()[1][-3000:]
+            assert time.monotonic() < end, "no trial started recording"
+            time.sleep(0.1)
+        (pid,) = node_pids(out, "policy_node")
+        os.kill(pid, signal.SIGKILL)
+        _, stderr = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, stderr[-3000:]
+    assert "node policy of worker 0 died (exit -9)" in stderr
+    report = json.loads((out / "eval_report.json").read_text())
+    (trial,) = report["trials"]
+    assert trial["episode_id"].endswith(".a1"), trial
+    stem = trial["episode_id"].removesuffix(".a1")
+    assert read_sidecar(out / stem).status is BagStatus.INCOMPLETE  # kept, never a result
+    assert read_sidecar(out / trial["episode_id"]).status is BagStatus.COMPLETE
