@@ -3,6 +3,10 @@
 The key hashes everything that determines the labels, so a changed model or parameter set
 misses the cache instead of reading stale labels. Files are written atomically
 (craft_ros.atomic); an unreadable one is reported and re-annotated, never trusted.
+
+The labels of every seen object ship with the package (SHIPPED_LABELS, made by
+`craft annotate all --cache craft_ros/grasp_labels`): a cache given them copies a shipped file on
+a miss instead of annotating, which would take a fresh clone's first collection ~100 s.
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ from craft_ros.geometry import Pose
 from craft_ros.grasps import AnnotationParams, AnnotationResult, Grasp, GraspError, _vec
 
 CACHE_VERSION = 1
+
+SHIPPED_LABELS = Path(__file__).resolve().parent / "grasp_labels"
 
 # Per-object changes to the default AnnotationParams, by catalog name. They enter the object's
 # label key like any parameter, so only the objects named here get new labels (and cache files).
@@ -66,6 +72,7 @@ class CacheStatus(StrEnum):
     """How a cache lookup went."""
 
     HIT = "cache hit"
+    SHIPPED = "copied from the shipped labels"
     MISS = "annotated"
     FORCED = "re-annotated (forced)"
     CORRUPT = "re-annotated (cache file unreadable)"
@@ -85,10 +92,16 @@ _ARRAYS = ("position", "orientation", "width", "bite_depth", "min_friction", "qu
 
 
 class GraspCache:
-    """Grasp labels on disk, one .npz per (model, parameters) key; writes are atomic."""
+    """Grasp labels on disk, one .npz per (model, parameters) key; writes are atomic.
 
-    def __init__(self, directory: str | os.PathLike[str]) -> None:
+    With `shipped` (a read-only directory of the same layout, e.g. SHIPPED_LABELS), a miss
+    copies the shipped file of the same key, if it reads back, before annotating.
+    """
+
+    def __init__(self, directory: str | os.PathLike[str],
+                 shipped: str | os.PathLike[str] | None = None) -> None:
         self.directory = Path(directory)
+        self.shipped = None if shipped is None else Path(shipped)
         self._labels: dict[str, tuple[Grasp, ...]] = {}
 
     def labels_of(self, target: str) -> tuple[Grasp, ...]:
@@ -168,10 +181,21 @@ class GraspCache:
             raise GraspError(f"cannot write {path}: {e}") from None
         return path
 
+    def _shipped(self, obj: CatalogObject, params: AnnotationParams) -> AnnotationResult | None:
+        """The shipped labels of (obj, params); None if there are none or they do not read back
+        (then they are annotated like any miss)."""
+        if self.shipped is None or self.shipped.resolve() == self.directory.resolve():
+            return None
+        try:
+            return GraspCache(self.shipped).load(obj, params)
+        except CorruptCacheError:
+            return None
+
     def get_or_annotate(self, obj: CatalogObject, params: AnnotationParams,
                         compute: Callable[[], AnnotationResult],
                         force: bool = False) -> CacheOutcome:
-        """Cached labels, or compute() and store them (always when force)."""
+        """Cached labels, else the shipped ones copied, else compute() stored (always when
+        force)."""
         path = self.path(obj, params)
         problem = ""
         if not force:
@@ -182,6 +206,10 @@ class GraspCache:
             else:
                 if cached is not None:
                     return CacheOutcome(cached, CacheStatus.HIT, "", path)
+            shipped = self._shipped(obj, params)
+            if shipped is not None:
+                self.store(obj, params, shipped)
+                return CacheOutcome(shipped, CacheStatus.SHIPPED, problem, path)
         result = compute()
         self.store(obj, params, result)
         status = (CacheStatus.FORCED if force else

@@ -23,7 +23,7 @@ from craft_ros.bags.writer import Compression
 from craft_ros.catalog import ObjectSet, objects_in, resolve_objects
 from craft_ros.episode import BagStatus
 from craft_ros.errors import ConfigError
-from craft_ros.grasp_cache import CacheStatus, GraspCache, annotation_params
+from craft_ros.grasp_cache import SHIPPED_LABELS, CacheStatus, GraspCache, annotation_params
 from craft_ros.grasp_planning import Approach, GraspSelection
 from craft_ros.skips import SKIPPED_DIR, read_skipped, skip_totals
 from craft_ros.task import TaskManagerConfig, scene_budget
@@ -74,12 +74,13 @@ class CollectConfig:
 
 
 def ensure_labels(config: CollectConfig, echo: TextIO) -> None:
-    """Annotate every possible target once (cached); PyBullet only samples their surfaces."""
-    cache = GraspCache(config.grasp_cache)
+    """Give every possible target labels once (cached; the shipped ones copied, the others
+    annotated: PyBullet only samples their surfaces)."""
+    cache = GraspCache(config.grasp_cache, shipped=SHIPPED_LABELS)
     for obj in resolve_objects(config.objects) or objects_in(ObjectSet.SEEN):
         params = annotation_params(obj)
         out = cache.get_or_annotate(obj, params, functools.partial(annotate_object, obj, params))
-        if out.status is not CacheStatus.HIT:
+        if out.status is CacheStatus.MISS or out.status is CacheStatus.CORRUPT:
             print(f"annotated {obj.name}: {len(out.result.grasps)} labels", file=echo)
 
 

@@ -8,10 +8,11 @@ from pathlib import Path
 import pytest
 
 from craft_ros.atomic import stale_temporaries
-from craft_ros.catalog import CATALOG, get_object
+from craft_ros.catalog import CATALOG, ObjectSet, get_object, objects_in
 from craft_ros.errors import ConfigError, CraftError
 from craft_ros.grasp_cache import (
     ANNOTATION_OVERRIDES,
+    SHIPPED_LABELS,
     CacheStatus,
     CorruptCacheError,
     GraspCache,
@@ -172,3 +173,41 @@ def test_labels_of_reads_the_labels_of_the_objects_own_parameters(tmp_path: Path
     assert len(GraspCache(tmp_path / "cache").labels_of("yellow_duck")) == 4
     cache.store(get_object("red_cube"), PARAMS, _result(3))
     assert len(cache.labels_of("red_cube")) == 3
+
+
+def test_every_seen_object_ships_labels_of_its_own_parameters() -> None:
+    """A changed model or parameter set moves the key: the shipped file must be remade
+    (`craft annotate all --cache craft_ros/grasp_labels`), or collections annotate again."""
+    shipped = GraspCache(SHIPPED_LABELS)
+    names = set()
+    for obj in objects_in(ObjectSet.SEEN):
+        result = shipped.load(obj, annotation_params(obj))
+        assert result is not None, obj.name
+        assert len(result.grasps) > 50, obj.name
+        names.add(shipped.path(obj, annotation_params(obj)).name)
+    assert {p.name for p in SHIPPED_LABELS.iterdir()} == names  # nothing stale ships
+
+
+def test_a_miss_copies_the_shipped_labels_instead_of_annotating(tmp_path: Path) -> None:
+    shipped = tmp_path / "shipped"
+    GraspCache(shipped).store(get_object("red_cube"), PARAMS, _result(5))
+    cache = GraspCache(tmp_path / "cache", shipped=shipped)
+    obj, compute = get_object("red_cube"), Counter(_result(2))
+    out = cache.get_or_annotate(obj, PARAMS, compute)
+    assert (out.status, compute.calls, len(out.result.grasps)) == (CacheStatus.SHIPPED, 0, 5)
+    assert out.path.exists()  # copied: the nodes read the cache directory only
+    assert cache.get_or_annotate(obj, PARAMS, compute).status is CacheStatus.HIT
+    assert cache.get_or_annotate(obj, PARAMS, compute, force=True).status is CacheStatus.FORCED
+    assert compute.calls == 1
+    other = get_object("blue_block")  # nothing shipped for it
+    assert cache.get_or_annotate(other, PARAMS, compute).status is CacheStatus.MISS
+
+
+def test_an_unreadable_shipped_file_is_annotated_like_a_miss(tmp_path: Path) -> None:
+    shipped = tmp_path / "shipped"
+    obj = get_object("red_cube")
+    path = GraspCache(shipped).store(obj, PARAMS, _result(5))
+    path.write_bytes(path.read_bytes()[:100])
+    compute = Counter(_result(2))
+    out = GraspCache(tmp_path / "cache", shipped=shipped).get_or_annotate(obj, PARAMS, compute)
+    assert (out.status, compute.calls, len(out.result.grasps)) == (CacheStatus.MISS, 1, 2)
