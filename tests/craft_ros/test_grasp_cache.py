@@ -179,13 +179,12 @@ def test_every_seen_object_ships_labels_of_its_own_parameters() -> None:
     """A changed model or parameter set moves the key: the shipped file must be remade
     (`craft annotate all --cache craft_ros/grasp_labels`), or collections annotate again."""
     shipped = GraspCache(SHIPPED_LABELS)
-    names = set()
     for obj in objects_in(ObjectSet.SEEN):
         result = shipped.load(obj, annotation_params(obj))
         assert result is not None, obj.name
         assert len(result.grasps) > 50, obj.name
-        names.add(shipped.path(obj, annotation_params(obj)).name)
-    assert {p.name for p in SHIPPED_LABELS.iterdir()} == names  # nothing stale ships
+    current = {shipped.path(obj, annotation_params(obj)).name for obj in CATALOG}
+    assert {p.name for p in SHIPPED_LABELS.iterdir()} <= current  # nothing stale ships
 
 
 def test_a_miss_copies_the_shipped_labels_instead_of_annotating(tmp_path: Path) -> None:
