@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import contextlib
 import math
+import re
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -45,6 +48,22 @@ FINGER_FORCE = 40.0  # N per finger
 # Wrist camera mounted on the hand, looking along the approach towards the fingertips.
 WRIST_CAMERA_IN_HAND = look_at((0.06, 0.0, 0.02), (0.0, 0.0, 0.20), (1.0, 0.0, 0.0))
 TABLE_CAMERA_POSE = look_at((1.20, 0.0, 0.55), (0.42, 0.0, 0.02))
+PANDA_URDF = "franka_panda/panda.urdf"  # under pybullet_data
+# Links drawn with their collision mesh (300 triangles each) instead of their visual one
+# (12.5k-21.6k): TinyRenderer's time grows with the triangles in the scene, and these six were
+# ~90% of them. The hand and fingers, which fill the wrist camera, keep their visual meshes.
+COARSE_LINKS = tuple(f"link{k}" for k in range(1, 7))
+
+
+def render_urdf(urdf: Path) -> str:
+    """The Panda URDF as the sim loads it: COARSE_LINKS drawn with their collision meshes, and
+    every mesh path absolute (PyBullet resolves them against the URDF's directory, and this
+    text is loaded from a temporary file). Kinematics, inertia and collision shapes are the
+    file's own."""
+    coarse = "|".join(COARSE_LINKS)
+    text = re.sub(rf"package://meshes/visual/({coarse})\.obj",
+                  r"package://meshes/collision/\1.obj", urdf.read_text())
+    return text.replace("package://", f"{urdf.parent}/")
 
 
 @dataclass(frozen=True)
@@ -161,8 +180,11 @@ class SimWorld:
 
     def _build_robot(self) -> None:
         c = self.client
-        robot = c.loadURDF("franka_panda/panda.urdf", (0, 0, 0), useFixedBase=True,
-                           flags=pb.URDF_USE_INERTIA_FROM_FILE)
+        with tempfile.NamedTemporaryFile("w", suffix=".urdf") as f:
+            f.write(render_urdf(Path(pybullet_data.getDataPath()) / PANDA_URDF))
+            f.flush()
+            robot = c.loadURDF(f.name, (0, 0, 0), useFixedBase=True,
+                               flags=pb.URDF_USE_INERTIA_FROM_FILE)
         self.bodies["robot"] = int(robot)
         self.joint_index: dict[str, int] = {}
         self.link_index: dict[str, int] = {}
@@ -185,6 +207,9 @@ class SimWorld:
         self._fingers = [self.joint_index[j] for j in FINGER_JOINTS]
         for j in self._fingers:
             c.changeDynamics(robot, j, lateralFriction=1.5, spinningFriction=0.01)
+        for link in self.links:
+            if link.name.removeprefix("panda_") in COARSE_LINKS:  # white, as the Panda is
+                c.changeVisualShape(robot, self.link_index[link.name], rgbaColor=(1, 1, 1, 1))
         self.robot = int(robot)
 
     def _make_object(self, obj: CatalogObject) -> int:
