@@ -187,6 +187,9 @@ TF = Topic("/tf", "tf2_msgs/msg/TFMessage", SENSOR_QOS, Provider.ROBOT,
 TF_STATIC = Topic("/tf_static", "tf2_msgs/msg/TFMessage", LATCHED_QOS, Provider.ROBOT,
                   f"fixed frames: the hand, {EE_FRAME}, both camera optical frames "
                   f"(extrinsics), latched")
+ROBOT_DESCRIPTION = Topic("/robot_description", "std_msgs/msg/String", LATCHED_QOS,
+                          Provider.ROBOT, "the arm's URDF (its link names are the /tf frames, "
+                          "meshes as file:// URIs), latched as robot_state_publisher sends it")
 GRIPPER_GOAL = Topic("/gripper/goal_width", "std_msgs/msg/Float64", COMMAND_QOS, Provider.CRAFT,
                      "record of each gripper goal accepted: the fingertip opening (m) asked "
                      "for, at the time it was")
@@ -236,6 +239,7 @@ TOPICS: tuple[Topic, ...] = (
     *camera_topics("wrist"),
     TF,
     TF_STATIC,
+    ROBOT_DESCRIPTION,
     ARM_TRAJECTORY,
     ARM_GOAL,
     GRIPPER_COMMAND,

@@ -41,6 +41,7 @@ class SimError(CraftError):
 
 HAND_LINK = "panda_hand"
 TCP_LINK = "panda_grasptarget"
+URDF = "franka_panda/panda.urdf"  # in pybullet_data
 FINGER_FORCE = 40.0  # N per finger
 # Wrist camera mounted on the hand, looking along the approach towards the fingertips.
 WRIST_CAMERA_IN_HAND = look_at((0.06, 0.0, 0.02), (0.0, 0.0, 0.20), (1.0, 0.0, 0.0))
@@ -161,7 +162,7 @@ class SimWorld:
 
     def _build_robot(self) -> None:
         c = self.client
-        robot = c.loadURDF("franka_panda/panda.urdf", (0, 0, 0), useFixedBase=True,
+        robot = c.loadURDF(URDF, (0, 0, 0), useFixedBase=True,
                            flags=pb.URDF_USE_INERTIA_FROM_FILE)
         self.bodies["robot"] = int(robot)
         self.joint_index: dict[str, int] = {}

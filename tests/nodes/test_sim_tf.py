@@ -1,13 +1,18 @@
 """A recorded bag's /tf and /tf_static, read with rosbags and composed here, put the TCP and
-both camera optical frames where the bag's own pose topics say they are."""
+both camera optical frames where the bag's own pose topics say they are; with the bag's
+/robot_description they put every link of the arm where PyBullet does."""
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from collections import defaultdict
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pybullet as pb
 import pytest
+from pybullet_utils.bullet_client import BulletClient
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from scipy.spatial.transform import Rotation
@@ -21,7 +26,7 @@ pytestmark = pytest.mark.graph
 
 Transform = tuple[np.ndarray, Rotation]  # child in parent: translation, rotation
 TOPICS = (c.TF.name, c.TF_STATIC.name, c.EE_POSE.name, c.pose_topic("table"),
-          c.pose_topic("wrist"))
+          c.pose_topic("wrist"), c.JOINT_STATES.name, c.ROBOT_DESCRIPTION.name)
 TF_PERIOD_NS = 1e9 / 30  # the camera rate
 
 
@@ -75,10 +80,11 @@ def bag(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[tuple[int, A
         launcher.shutdown(grace=3.0)
     msgs: dict[str, list[tuple[int, Any]]] = defaultdict(list)
     with AnyReader([out / "ep_tf"], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
-        for conn, _, raw in r.messages([x for x in r.connections if x.topic in TOPICS]):
+        for conn, t, raw in r.messages([x for x in r.connections if x.topic in TOPICS]):
             msg = r.deserialize(raw, conn.msgtype)
-            header = msg.transforms[0].header if conn.msgtype.startswith("tf2") else msg.header
-            msgs[conn.topic].append((stamp_ns(header), msg))
+            header = msg.transforms[0].header if conn.msgtype.startswith("tf2") else (
+                getattr(msg, "header", None))
+            msgs[conn.topic].append((t if header is None else stamp_ns(header), msg))
     return msgs
 
 
@@ -126,3 +132,78 @@ def test_tf_static_holds_both_camera_optical_frames_at_their_recorded_poses(bag)
             assert d_rot < 1e-3, (s, d_rot)
             checked += 1
     assert checked >= 10, checked
+
+
+def urdf_fixed_joints(urdf: ET.Element) -> dict[str, tuple[str, Transform]]:
+    """child link -> (parent link, origin) of each fixed joint of a URDF."""
+    out = {}
+    for joint in urdf.iter("joint"):
+        if joint.get("type") != "fixed":
+            continue
+        origin = joint.find("origin")
+        xyz = [float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None
+                                  else "0 0 0").split()]
+        rpy = [float(v) for v in (origin.get("rpy", "0 0 0") if origin is not None
+                                  else "0 0 0").split()]
+        child, parent = joint.find("child"), joint.find("parent")
+        assert child is not None
+        assert parent is not None
+        # URDF rpy: roll, pitch, yaw about the fixed x, y, z axes.
+        out[child.get("link", "")] = (parent.get("link", ""),
+                                      (np.array(xyz), Rotation.from_euler("xyz", rpy)))
+    return out
+
+
+def test_description_and_tf_put_every_link_where_pybullet_does(bag, tmp_path: Path):
+    (_, description), = bag[c.ROBOT_DESCRIPTION.name]  # latched: once, at bag open
+    urdf = ET.fromstring(description.data)
+    links = {link.get("name") for link in urdf.iter("link")}
+    assert set(c.JOINT_NAMES) <= {j.get("name") for j in urdf.iter("joint")}
+    meshes = [m.get("filename", "") for m in urdf.iter("mesh")]
+    assert meshes
+    assert all(m.startswith("file://") and Path(m.removeprefix("file://")).is_file()
+               for m in meshes), meshes
+    tf = dict(bag[c.TF.name])
+    static = edges(bag[c.TF_STATIC.name][-1][1])
+    cameras = {c.optical_frame(cam) for cam in c.CAMERAS}
+    # The description's links are exactly the arm's frames on /tf and /tf_static.
+    assert links == {c.BASE_FRAME} | set(edges(next(iter(tf.values())))) | (set(static) - cameras)
+    assert c.EE_FRAME in links
+    fixed = urdf_fixed_joints(urdf)
+    assert set(fixed) == set(static) - cameras
+    for child, (parent, origin) in fixed.items():
+        assert static[child][0] == parent
+        assert max(errors(static[child][1], origin)) < 1e-6, child
+
+    # PyBullet's own forward kinematics of the description, at the bag's joint states.
+    path = tmp_path / "robot_description.urdf"
+    path.write_text(description.data)
+    client = BulletClient(connection_mode=pb.DIRECT)
+    try:
+        robot = client.loadURDF(str(path), useFixedBase=True)
+        infos = [client.getJointInfo(robot, i) for i in range(client.getNumJoints(robot))]
+        joint_index = {info[1].decode(): info[0] for info in infos}
+        link_index = {info[12].decode(): info[0] for info in infos}
+        assert set(link_index) == links - {c.BASE_FRAME}
+        joints = dict(bag[c.JOINT_STATES.name])
+        shared = sorted(s for s in tf if s in joints)
+        assert len(shared) >= 10, len(shared)
+        sampled = [shared[int(i)] for i in np.linspace(0, len(shared) - 1, 10)]
+        worst = 0.0
+        for s in sampled:
+            js = joints[s]
+            for name, q in zip(js.name, js.position, strict=True):
+                client.resetJointState(robot, joint_index[name], float(q))
+            moving = edges(tf[s])
+            for link, i in link_index.items():
+                state = client.getLinkState(robot, i, computeForwardKinematics=True)
+                want = (np.array(state[4]), Rotation.from_quat(state[5]))
+                d_pos, d_rot = errors(in_base(link, fixed, moving), want)
+                assert d_pos < 1e-3, (s, link, d_pos)
+                assert d_rot < 1e-3, (s, link, d_rot)
+                worst = max(worst, d_pos)
+        first, last = (in_base(c.EE_FRAME, fixed, edges(tf[s]))[0] for s in sampled[::9])
+        assert np.linalg.norm(last - first) > 0.05  # the samples span the arm's motion
+    finally:
+        client.disconnect()
+    print(f"worst link position error over {len(sampled)} frames: {worst * 1e3:.4f} mm")
