@@ -15,7 +15,7 @@ INTERFACES := $(wildcard interfaces/*/package.xml interfaces/*/CMakeLists.txt in
 $(STAMP): pyproject.toml $(INTERFACES)
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip setuptools wheel
-	$(BIN)/pip install -e '.[dev,ray,interfaces]'
+	$(BIN)/pip install -e '.[dev,ray,viewer,interfaces]'
 	interfaces/build.sh $(VENV)
 	touch $(STAMP)
 

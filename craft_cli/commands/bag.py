@@ -1,4 +1,4 @@
-"""`craft bag info|verify|contact-sheet` and `craft replay`."""
+"""`craft bag info|verify|contact-sheet|view` and `craft replay`."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from pathlib import Path
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import list_bags
 from craft_ros.bags.reader import BagInfo, bag_info, verify_bag
+from craft_ros.viewing.records import View
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,6 +31,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     sheet.add_argument("--out", type=Path, required=True, metavar="FILE.png")
     sheet.add_argument("--frames", type=int, default=8)
     sheet.set_defaults(func=run_sheet)
+    view = bsub.add_parser("view", help="show bags in Rerun: cameras, joints, gripper, stages, "
+                           "detections, 3D and the summary, on the bags' own time")
+    view.add_argument("paths", type=Path, nargs="+", metavar="BAG",
+                      help="bag directories or directories of bags (one recording each)")
+    add_view_output(view)
+    view.set_defaults(func=run_view)
 
     r = sub.add_parser("replay", help="publish a bag back onto its topics with /clock")
     r.add_argument("path", type=Path)
@@ -39,6 +46,47 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="ROS_DOMAIN_ID to publish on, e.g. a `craft launch` graph's (default: "
                    "the environment's); discovery stays on this machine, as in craft launch")
     r.set_defaults(func=run_replay)
+
+
+def add_view_output(p: argparse.ArgumentParser) -> None:
+    """--save and --force of the `view` commands."""
+    p.add_argument("--save", type=Path, metavar="FILE.rrd",
+                   help="write a Rerun recording file instead of spawning the viewer")
+    p.add_argument("--force", action="store_true", help="replace an existing --save file")
+
+
+def show(views: list[View], args: argparse.Namespace) -> int:
+    """Save the views to --save or stream them to a spawned viewer; one summary line."""
+    import time
+
+    from craft_cli.viewers import rerun_sink
+
+    t0 = time.perf_counter()
+    if args.save is None:
+        counts = rerun_sink.spawn(views)
+        where = "the Rerun viewer"
+    else:
+        counts = rerun_sink.save(views, args.save, force=args.force)
+        where = str(args.save)
+    print(f"{len(views)} recording{'s' * (len(views) != 1)} ({counts['Image']} images, "
+          f"{counts['Scalar']} plotted points) -> {where} in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def run_view(args: argparse.Namespace) -> int:
+    """View bags (all checked before anything is written)."""
+    from craft_ros.viewing.bag import bag_view
+
+    if args.save is not None and args.save.exists() and not args.force:
+        raise BagError(f"{args.save}: exists already, refusing to overwrite (--force "
+                       f"replaces it)")
+    bags = []
+    for path in args.paths:
+        found = list_bags(path)
+        if not found:
+            raise BagError(f"{path}: no episode bags found")
+        bags += found
+    return show([bag_view(bag) for bag in bags], args)
 
 
 def format_info(info: BagInfo) -> str:

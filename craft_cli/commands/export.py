@@ -1,13 +1,16 @@
-"""`craft export lerobot`: episode bags as a LeRobot v3.0 dataset."""
+"""`craft export lerobot`: episode bags as a LeRobot v3.0 dataset; `craft export view`: a
+dataset in Rerun."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
+from craft_cli.commands.bag import add_view_output, show
+
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add `export lerobot`."""
+    """Add `export lerobot` and `export view`."""
     p = sub.add_parser("export", help="episode bags into training-stack dataset formats")
     esub = p.add_subparsers(dest="export_format", metavar="FORMAT", required=True)
     le = esub.add_parser("lerobot", help="LeRobot v3.0 dataset with SRP/PIP subtasks")
@@ -23,6 +26,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     media.add_argument("--images", dest="media", action="store_const", const="images",
                        help="PNG frames inside the data parquet files")
     le.set_defaults(func=run_lerobot, media="video")
+    view = esub.add_parser("view", help="show a LeRobot v3.0 dataset in Rerun: cameras, state "
+                           "and action plots, subtasks, episodes and a summary")
+    view.add_argument("dataset", type=Path, metavar="DS", help="dataset directory")
+    add_view_output(view)
+    view.set_defaults(func=run_view)
 
 
 def run_lerobot(args: argparse.Namespace) -> int:
@@ -39,3 +47,14 @@ def run_lerobot(args: argparse.Namespace) -> int:
           f"(subtask frames: {subtasks}), {r.tasks} tasks{skipped} in {r.seconds:.1f} s "
           f"({r.frames_per_s:.0f} frames/s) -> {r.out}")
     return 0
+
+
+def run_view(args: argparse.Namespace) -> int:
+    """View a dataset (checked before anything is written)."""
+    from craft_ros.viewing.dataset import dataset_view
+    from craft_ros.viewing.records import ViewError
+
+    if args.save is not None and args.save.exists() and not args.force:
+        raise ViewError(f"{args.save}: exists already, refusing to overwrite (--force "
+                        f"replaces it)")
+    return show([dataset_view(args.dataset)], args)
