@@ -11,7 +11,7 @@ from pathlib import Path
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import list_bags
 from craft_ros.bags.reader import BagInfo, bag_info, verify_bag
-from craft_ros.viewing.records import View
+from craft_ros.viewing.records import View, ViewError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -55,6 +55,17 @@ def add_view_output(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="replace an existing --save file")
 
 
+def check_save(args: argparse.Namespace) -> None:
+    """Refuse a --save target before reading any input: not .rrd, or there without --force."""
+    out = args.save
+    if out is None:
+        return
+    if out.suffix != ".rrd":
+        raise ViewError(f"{out}: the --save file must end in .rrd")
+    if out.exists() and not args.force:
+        raise ViewError(f"{out}: exists already, refusing to overwrite (--force replaces it)")
+
+
 def show(views: list[View], args: argparse.Namespace) -> int:
     """Save the views to --save or stream them to a spawned viewer; one summary line."""
     import time
@@ -77,9 +88,7 @@ def run_view(args: argparse.Namespace) -> int:
     """View bags (all checked before anything is written)."""
     from craft_ros.viewing.bag import bag_view
 
-    if args.save is not None and args.save.exists() and not args.force:
-        raise BagError(f"{args.save}: exists already, refusing to overwrite (--force "
-                       f"replaces it)")
+    check_save(args)
     bags = []
     for path in args.paths:
         found = list_bags(path)

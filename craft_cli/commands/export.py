@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from craft_cli.commands.bag import add_view_output, show
+from craft_cli.commands.bag import add_view_output, check_save, show
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -52,9 +52,6 @@ def run_lerobot(args: argparse.Namespace) -> int:
 def run_view(args: argparse.Namespace) -> int:
     """View a dataset (checked before anything is written)."""
     from craft_ros.viewing.dataset import dataset_view
-    from craft_ros.viewing.records import ViewError
 
-    if args.save is not None and args.save.exists() and not args.force:
-        raise ViewError(f"{args.save}: exists already, refusing to overwrite (--force "
-                        f"replaces it)")
+    check_save(args)
     return show([dataset_view(args.dataset)], args)
