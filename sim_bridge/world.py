@@ -44,11 +44,11 @@ class SimError(CraftError):
 
 HAND_LINK = "panda_hand"
 TCP_LINK = "panda_grasptarget"
+URDF = "franka_panda/panda.urdf"  # in pybullet_data
 FINGER_FORCE = 40.0  # N per finger
 # Wrist camera mounted on the hand, looking along the approach towards the fingertips.
 WRIST_CAMERA_IN_HAND = look_at((0.06, 0.0, 0.02), (0.0, 0.0, 0.20), (1.0, 0.0, 0.0))
 TABLE_CAMERA_POSE = look_at((1.20, 0.0, 0.55), (0.42, 0.0, 0.02))
-PANDA_URDF = "franka_panda/panda.urdf"  # under pybullet_data
 # Links drawn with their collision mesh (300 triangles each) instead of their visual one
 # (12.5k-21.6k): TinyRenderer's time grows with the triangles in the scene, and these six were
 # ~90% of them. The hand and fingers, which fill the wrist camera, keep their visual meshes.
@@ -181,7 +181,7 @@ class SimWorld:
     def _build_robot(self) -> None:
         c = self.client
         with tempfile.NamedTemporaryFile("w", suffix=".urdf") as f:
-            f.write(render_urdf(Path(pybullet_data.getDataPath()) / PANDA_URDF))
+            f.write(render_urdf(Path(pybullet_data.getDataPath()) / URDF))
             f.flush()
             robot = c.loadURDF(f.name, (0, 0, 0), useFixedBase=True,
                                flags=pb.URDF_USE_INERTIA_FROM_FILE)

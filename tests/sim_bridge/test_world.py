@@ -11,9 +11,9 @@ import pybullet as pb
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
-from sim_bridge.world import COARSE_LINKS, PANDA_URDF, CameraConfig, SimWorld, render_urdf
+from sim_bridge.world import COARSE_LINKS, URDF, CameraConfig, SimWorld, render_urdf
 
-ORIGINAL = Path(pybullet_data.getDataPath()) / PANDA_URDF
+ORIGINAL = Path(pybullet_data.getDataPath()) / URDF
 
 
 def _meshes(root: ET.Element, element: str) -> dict[str, list[str]]:
@@ -46,7 +46,7 @@ def test_the_loaded_arm_has_the_original_masses_joints_and_link_poses() -> None:
     ref = BulletClient(connection_mode=pb.DIRECT)
     try:
         ref.setAdditionalSearchPath(pybullet_data.getDataPath())
-        robot = ref.loadURDF(PANDA_URDF, (0, 0, 0), useFixedBase=True,
+        robot = ref.loadURDF(URDF, (0, 0, 0), useFixedBase=True,
                              flags=pb.URDF_USE_INERTIA_FROM_FILE)
         c, arm = world.client, world.robot
         assert c.getNumJoints(arm) == ref.getNumJoints(robot)
