@@ -38,37 +38,40 @@ def craft(*args: str, env: dict[str, str] | None = None,
                           env=env, stdin=subprocess.DEVNULL)
 
 
-@pytest.fixture
-def cluster(monkeypatch) -> Iterator[tuple[object, object]]:
+@pytest.fixture(scope="module")
+def cluster() -> Iterator[tuple[object, object]]:
     """A head node and a worker node, one CPU each, on loopback (127.0.0.1: Ray's one-machine
-    mode, which craft's subprocesses inherit); quick to notice a node that is gone."""
-    monkeypatch.setenv(LOCAL_ONLY_ENV, "0")
-    monkeypatch.setenv("RAY_raylet_start_wait_time_s", "120")  # a loaded machine's agents
+    mode, which craft's subprocesses inherit); quick to notice a node that is gone. One cluster
+    for the module (starting one takes 10-15 s): the test that removes the worker node runs
+    last."""
     cluster_utils = pytest.importorskip("ray.cluster_utils")
     head = {"num_cpus": 1, "include_dashboard": False,
             "_system_config": {"health_check_period_ms": 1000,
                                "health_check_failure_threshold": 3}}
-    c = cluster_utils.Cluster()
-    for attempt in range(3):  # a raylet gets 30 s to register: a loaded machine may miss it
-        try:
-            c.add_node(**head)
-            break
-        except Exception:
-            if attempt == 2:
-                raise
-    try:
-        worker = None
-        for attempt in range(3):
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv(LOCAL_ONLY_ENV, "0")
+        mp.setenv("RAY_raylet_start_wait_time_s", "120")  # a loaded machine's agents
+        c = cluster_utils.Cluster()
+        for attempt in range(3):  # a raylet gets 30 s to register: a loaded machine may miss it
             try:
-                worker = c.add_node(num_cpus=1)
+                c.add_node(**head)
                 break
             except Exception:
                 if attempt == 2:
                     raise
-        c.wait_for_nodes(timeout=120)
-        yield c, worker
-    finally:
-        c.shutdown()
+        try:
+            worker = None
+            for attempt in range(3):
+                try:
+                    worker = c.add_node(num_cpus=1)
+                    break
+                except Exception:
+                    if attempt == 2:
+                        raise
+            c.wait_for_nodes(timeout=120)
+            yield c, worker
+        finally:
+            c.shutdown()
 
 
 def summary(out: Path) -> dict:
