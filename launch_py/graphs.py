@@ -6,7 +6,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from craft_ros.types import PolicyKind
-from launch_py.description import LaunchDescription, NodeSpec
+from launch_py.description import LaunchDescription, NodeSpec, OnExit
 from launch_py.errors import LaunchError
 
 
@@ -129,6 +129,17 @@ def eval_graph(out_dir: str = "bags", checkpoint: str = "",
             "instruction_subscribers": 1 + int(record) + int(state)}),
     ]
     return LaunchDescription("eval", tuple(nodes))
+
+
+def with_viewer(desc: LaunchDescription, port: int, episodes: int = 0,
+                on_exit: OnExit = OnExit.SHUTDOWN) -> LaunchDescription:
+    """The graph with the live view (nodes/viewer_node.py) serving it on 127.0.0.1:port;
+    episodes: what the graph is to record, for the view's progress (0: not known).
+    on_exit IGNORE: a viewer that dies leaves the graph running (a collection's data matters
+    more than its view)."""
+    viewer = NodeSpec("nodes.viewer_node", "viewer", on_exit=on_exit, use_sim_time=False,
+                      parameters={"port": port, "episodes": episodes})
+    return LaunchDescription(desc.name, (*desc.nodes, viewer))
 
 
 GRAPHS: dict[str, Callable[[], LaunchDescription]] = {

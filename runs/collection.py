@@ -28,8 +28,8 @@ from craft_ros.grasp_planning import Approach, GraspSelection
 from craft_ros.skips import SKIPPED_DIR, read_skipped, skip_totals
 from craft_ros.task import TaskManagerConfig, scene_budget
 from craft_ros.types import EpisodeKind, Split
-from launch_py.description import LaunchDescription
-from launch_py.graphs import collect_full_graph, collect_srp_graph
+from launch_py.description import LaunchDescription, OnExit
+from launch_py.graphs import collect_full_graph, collect_srp_graph, with_viewer
 from launch_py.launcher import ExitReason
 from runs.errors import RunError
 from runs.pool import PoolRun, Shard, WorkerPool
@@ -60,6 +60,7 @@ class CollectConfig:
     resume: bool = False
     cameras: bool = True
     compression: Compression = Compression.ZSTD  # the recorder's chunk compression
+    view_port: int | None = None  # live view: worker k's graph on port view_port + k
 
     def __post_init__(self) -> None:
         if self.episodes < 1:
@@ -112,6 +113,9 @@ def worker_graph(config: CollectConfig, shard: Shard | None, episodes: int,
         "recorder", compression=config.compression.value, index=not queue)
     if config.mode is EpisodeKind.SRP:  # SRP approaches drawn as the full-stage g_app is
         desc = desc.with_overrides("approach_sampler", grasp_selection=config.grasps.value)
+    if config.view_port is not None and shard is not None:
+        desc = with_viewer(desc, config.view_port + shard.index, episodes,
+                           on_exit=OnExit.IGNORE)
     return desc
 
 

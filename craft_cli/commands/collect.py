@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from craft_cli.commands.launch import add_view_argument
 from craft_ros.bags.writer import Compression
 from craft_ros.grasp_planning import Approach, GraspSelection
 from craft_ros.types import EpisodeKind, Split
@@ -45,6 +46,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "(default 3)")
     p.add_argument("--compression", choices=[m.value for m in Compression], default="zstd",
                    help="MCAP chunk compression of the bags (default zstd)")
+    add_view_argument(p, "each worker graph")
     add_ray_arguments(p)
     p.set_defaults(func=run)
 
@@ -76,6 +78,17 @@ def worker_pool(args: argparse.Namespace, workers: int, max_restarts: int) -> Wo
     return RayPool(RayTarget(args.ray or None, args.workers_per_node), max_restarts)
 
 
+def announce_views(port: int, ray: str | None, workers: int) -> None:
+    """Check the view ports (one per worker graph) and print each graph's URL."""
+    from craft_ros.errors import ConfigError
+    from craft_ros.view import check_ports, url
+
+    if ray is not None:
+        raise ConfigError("--view serves local worker graphs; it does not go with --ray")
+    for k, p in enumerate(check_ports(port, workers)):
+        print(f"live view of worker {k}: {url(p)}", flush=True)
+
+
 def run(args: argparse.Namespace) -> int:
     """Collect; exit 0 when every worker finished, 1 otherwise."""
     from craft_ros.skips import commonest
@@ -83,13 +96,15 @@ def run(args: argparse.Namespace) -> int:
     from runs.progress import say
 
     pool = worker_pool(args, 1, args.max_restarts)
+    if args.view is not None:
+        announce_views(args.view, args.ray, args.workers or 1)
     config = CollectConfig(
         mode=EpisodeKind(args.mode), episodes=args.episodes, out=args.out, seed=args.seed,
         split=Split(args.split),
         objects=tuple(o.strip() for o in args.objects.split(",") if o.strip()),
         approach=Approach(args.approach),
         grasps=GraspSelection(args.grasps), grasp_cache=args.grasp_cache,
-        resume=args.resume, compression=Compression(args.compression))
+        resume=args.resume, compression=Compression(args.compression), view_port=args.view)
     summary = collect(config, pool)
     t = summary["totals"]
     rate = "-" if t["success_rate"] is None else f"{100 * t['success_rate']:.0f}%"

@@ -1,0 +1,281 @@
+"""Viewer node: a Foxglove WebSocket server on 127.0.0.1 showing the graph live.
+
+It only subscribes, and only to what a client watches: each channel of craft_ros.view is
+advertised while its source topic has a publisher, and the node subscribes to a source while
+a client is subscribed to its channel (the status sources, rare and latched, always). With no
+client it encodes nothing. Cameras go out JPEG-compressed at most image_hz.
+"""
+
+from __future__ import annotations
+
+import functools
+import queue
+import sys
+from dataclasses import dataclass
+from typing import Any
+
+import foxglove
+from foxglove.websocket import ChannelView, Client, ServerListener
+from geometry_msgs.msg import Point
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import CompressedImage, Image
+from std_msgs.msg import ColorRGBA, String
+from visualization_msgs.msg import Marker, MarkerArray
+
+from craft_ros.bags.writer import typestore
+from craft_ros.codec import CodecError
+from craft_ros.errors import ConfigError
+from craft_ros.perception import DetectionReport
+from craft_ros.view import (
+    DEFAULT_PORT,
+    HOST,
+    STATUS_SCHEMA,
+    STATUS_SOURCES,
+    Feed,
+    RateGate,
+    Shape,
+    ViewChannel,
+    ViewStatus,
+    cdr_stamp_ns,
+    detection_shapes,
+    encode_jpeg,
+    image_array,
+    offered,
+    path_shapes,
+    url,
+    view_channels,
+)
+from msgs_py import contract as c
+from msgs_py.contract import SENSOR_QOS, Topic
+from msgs_py.messages import from_time, header, msg_class
+from nodes.common import main_for, qos_profile, subscription
+from nodes.parameters import declare_config, param
+
+
+@dataclass(frozen=True)
+class ViewerConfig:
+    """Parameters of the viewer node."""
+
+    port: int = param(DEFAULT_PORT, f"WebSocket port on {HOST}", lo=1, hi=65535)
+    image_hz: float = param(10.0, "at most this many images per camera (and detections) "
+                            "per wall second", lo=0.1, hi=120.0)
+    jpeg_quality: int = param(80, "JPEG quality of the camera images", lo=1, hi=100)
+    episodes: int = param(0, "episodes the graph is to record, for the status's progress "
+                          "(0: not known)", lo=0)
+    poll_s: float = param(1.0, "wall seconds between looks for topics that came or went",
+                          lo=0.1, hi=10.0)
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.port <= 65535:
+            raise ConfigError(f"port must be in 1..65535, got {self.port}")
+        if not 0.1 <= self.image_hz <= 120.0:
+            raise ConfigError(f"image_hz must be in [0.1, 120], got {self.image_hz}")
+        if not 1 <= self.jpeg_quality <= 100:
+            raise ConfigError(f"jpeg_quality must be in 1..100, got {self.jpeg_quality}")
+        if self.episodes < 0:
+            raise ConfigError(f"episodes must be >= 0, got {self.episodes}")
+        if not 0.1 <= self.poll_s <= 10.0:
+            raise ConfigError(f"poll_s must be in [0.1, 10], got {self.poll_s}")
+
+
+def view_qos(topic: Topic) -> QoSProfile:
+    """Sensor streams best effort and shallow (a viewer may drop frames, and the publisher
+    keeps no history for it); everything else as the contract says (latched replays)."""
+    if topic.qos == SENSOR_QOS:
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
+                          reliability=ReliabilityPolicy.BEST_EFFORT,
+                          durability=DurabilityPolicy.VOLATILE)
+    return qos_profile(topic.qos)
+
+
+_MARKER_TYPES = {"sphere": Marker.SPHERE, "text": Marker.TEXT_VIEW_FACING,
+                 "line_strip": Marker.LINE_STRIP}
+
+
+def marker_array(shapes: tuple[Shape, ...], stamp_ns: int) -> MarkerArray:
+    """The shapes as markers in the base frame, after one that clears the previous ones."""
+    markers = [Marker(header=header(stamp_ns, c.BASE_FRAME), action=Marker.DELETEALL)]
+    for i, s in enumerate(shapes):
+        m = Marker(header=header(stamp_ns, c.BASE_FRAME), ns=s.ns, id=i,
+                   type=_MARKER_TYPES[s.kind], action=Marker.ADD, text=s.text,
+                   color=ColorRGBA(r=s.rgba[0], g=s.rgba[1], b=s.rgba[2], a=s.rgba[3]))
+        m.pose.orientation.w = 1.0
+        if s.kind == "line_strip":
+            m.points = [Point(x=x, y=y, z=z) for x, y, z in s.points]
+            m.scale.x = s.scale
+        else:
+            m.pose.position.x, m.pose.position.y, m.pose.position.z = s.points[0]
+            m.scale.x = m.scale.y = m.scale.z = s.scale
+        markers.append(m)
+    return MarkerArray(markers=markers)
+
+
+class _Listener(ServerListener):
+    """The server's callbacks (on its own thread): note what was subscribed, wake the node."""
+
+    def __init__(self, wake: Any, subscribed: queue.SimpleQueue[int]) -> None:
+        self.wake = wake
+        self.subscribed = subscribed
+
+    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
+        self.subscribed.put(channel.id)
+        self.wake.trigger()
+
+    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
+        self.wake.trigger()
+
+
+class ViewerNode(Node):
+    """Serves the graph's topics to Foxglove clients."""
+
+    def __init__(self) -> None:
+        super().__init__("viewer")
+        self.config = declare_config(self, ViewerConfig)
+        self.plan = view_channels(image_hz=self.config.image_hz)
+        self.status = ViewStatus(total=self.config.episodes)
+        self.latest_ns = 0  # the newest stamp seen: the receive time of what has none
+        self.fg = foxglove.Context()
+        self.channels: dict[str, Any] = {}  # advertised: name -> foxglove channel
+        self.subs: dict[str, list[Any]] = {}  # watched: name -> its ROS subscriptions
+        self.gates: dict[str, RateGate] = {}
+        self.last: dict[str, bytes] = {}  # latched sources: the last message, for new clients
+        self._new: queue.SimpleQueue[int] = queue.SimpleQueue()
+        self._wake = self.create_guard_condition(self.reconcile)
+        port = self.config.port
+        try:
+            self.server = foxglove.start_server(
+                name="craft", host=HOST, port=port, context=self.fg,
+                server_listener=_Listener(self._wake, self._new))
+        except RuntimeError as e:
+            reason = str(e).split("FoxgloveError: ", 1)[-1]
+            raise ConfigError(f"cannot serve the live view on {url(port)}: {reason}") from None
+        for topic in STATUS_SOURCES:
+            subscription(self, topic, functools.partial(self.on_status, topic.name))
+        self.create_timer(self.config.poll_s, self.refresh)
+        self.refresh()
+        self.get_logger().info(f"live view on {url(port)}")
+
+    def refresh(self) -> None:
+        """Advertise the channels whose sources have publishers now; withdraw the others."""
+        counts = {ch.sources[0].name: self.count_publishers(ch.sources[0].name)
+                  for ch in self.plan}
+        want = {ch.name for ch in offered(self.plan, counts)}
+        for ch in self.plan:
+            if ch.name in want and ch.name not in self.channels:
+                self.channels[ch.name] = self._advertise(ch)
+            elif ch.name not in want and ch.name in self.channels:
+                self._unwatch(ch)
+                self.channels.pop(ch.name).close()
+        self.reconcile()
+
+    def _advertise(self, ch: ViewChannel) -> Any:
+        if ch.feed is Feed.STATUS:
+            return foxglove.Channel(ch.name, schema=STATUS_SCHEMA, context=self.fg)
+        msgdef, _ = typestore().generate_msgdef(ch.schema, ros_version=2)
+        schema = foxglove.Schema(name=ch.schema, encoding="ros2msg", data=msgdef.encode())
+        return foxglove.Channel(ch.name, schema=schema, message_encoding="cdr", context=self.fg)
+
+    def reconcile(self) -> None:
+        """Subscribe to the sources of watched channels, unsubscribe from the others; give
+        channels just subscribed to what a late joiner is owed (status, latched messages)."""
+        fresh = set()
+        while not self._new.empty():
+            fresh.add(self._new.get())
+        for ch in self.plan:
+            fg = self.channels.get(ch.name)
+            watched = fg is not None and fg.has_sinks()
+            joined = watched and fg is not None and fg.id() in fresh
+            if ch.feed is Feed.STATUS:
+                if joined:
+                    self.publish_status()
+                continue
+            if watched and ch.name not in self.subs:
+                self._watch(ch)
+            elif not watched and ch.name in self.subs:
+                self._unwatch(ch)
+            elif joined and fg is not None and ch.name in self.last:
+                fg.log(self.last[ch.name], log_time=self.latest_ns)
+
+    def _watch(self, ch: ViewChannel) -> None:
+        source = ch.sources[0]
+        self.gates[ch.name] = RateGate(ch.max_hz)
+        raw = ch.feed in (Feed.RAW, Feed.IMAGE)
+        callback = {Feed.RAW: self.on_raw, Feed.IMAGE: self.on_image,
+                    Feed.DETECTION: self.on_detection, Feed.PATH: self.on_path}[ch.feed]
+        self.subs[ch.name] = [self.create_subscription(
+            msg_class(source.type), source.name, functools.partial(callback, ch),
+            view_qos(source), raw=raw)]
+
+    def _unwatch(self, ch: ViewChannel) -> None:
+        for sub in self.subs.pop(ch.name, []):
+            self.destroy_subscription(sub)
+
+    def _log(self, ch: ViewChannel, data: bytes, stamp_ns: int | None) -> None:
+        if stamp_ns:
+            self.latest_ns = stamp_ns
+        fg = self.channels.get(ch.name)
+        if fg is not None:
+            fg.log(data, log_time=stamp_ns or self.latest_ns)
+
+    def on_raw(self, ch: ViewChannel, data: bytes) -> None:
+        if ch.latched:
+            self.last[ch.name] = data
+        if self.gates[ch.name].due():
+            self._log(ch, data, cdr_stamp_ns(data, ch.sources[0].type))
+
+    def on_image(self, ch: ViewChannel, data: bytes) -> None:
+        if not self.gates[ch.name].due():
+            return  # before decoding: frames over the rate cost only their delivery
+        msg = deserialize_message(data, Image)
+        try:
+            bgr = image_array(msg.height, msg.width, msg.encoding, msg.step, msg.data)
+        except ValueError as e:
+            self.get_logger().warning(f"{ch.sources[0].name}: {e}", once=True)
+            return
+        jpeg = encode_jpeg(bgr, self.config.jpeg_quality)
+        out = CompressedImage(header=msg.header, format="jpeg", data=jpeg)
+        self._log(ch, serialize_message(out), from_time(msg.header.stamp))
+
+    def on_detection(self, ch: ViewChannel, msg: String) -> None:
+        if not self.gates[ch.name].due():
+            return
+        try:
+            report = DetectionReport.from_json(msg.data)
+        except CodecError:
+            return
+        stamp = report.stamp_ns or self.latest_ns
+        self._log(ch, serialize_message(marker_array(detection_shapes(report), stamp)), stamp)
+
+    def on_path(self, ch: ViewChannel, msg: Any) -> None:
+        positions = [list(p.positions) for p in msg.points]
+        stamp = from_time(msg.header.stamp) or self.latest_ns
+        shapes = path_shapes(list(msg.joint_names), positions)
+        self._log(ch, serialize_message(marker_array(shapes, stamp)), stamp)
+
+    def on_status(self, topic: str, msg: String) -> None:
+        status = self.status.fold(topic, msg.data)
+        if status != self.status:
+            self.status = status
+            self.publish_status()
+
+    def publish_status(self) -> None:
+        fg = self.channels.get(next(ch.name for ch in self.plan if ch.feed is Feed.STATUS))
+        if fg is not None and fg.has_sinks():
+            fg.log(self.status.to_dict(), log_time=self.latest_ns)
+
+    def destroy_node(self) -> None:
+        server = getattr(self, "server", None)
+        if server is not None:
+            server.stop()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Console entry point."""
+    sys.exit(main_for(ViewerNode, "viewer", args))
+
+
+if __name__ == "__main__":
+    main()
