@@ -34,14 +34,16 @@ def _config(model: Any) -> dict[str, Any]:
 
 def panels() -> dict[str, dict[str, Any]]:
     """Each panel's id and configuration."""
+    topics: dict[str, fl.BaseRendererTopicSettings] = {
+        name: fl.BaseRendererRosMarkerTopicSettings(visible=True)
+        for name in (DETECTION_CHANNEL, PATH_CHANNEL, c.SIM_OBJECTS.name)}
+    topics[ROBOT_DESCRIPTION.name] = fl.BaseRendererUrdfTopicSettings(visible=True)
     three_d = fl.ThreeDeeConfig(
         follow_tf=c.BASE_FRAME, follow_mode="follow-pose",
         layers={"grid": fl.BaseRendererGridLayerSettings(
             visible=True, instance_id="grid", layer_id="foxglove.Grid", frame_id=c.BASE_FRAME,
             size=2, divisions=20)},
-        topics={name: fl.BaseRendererRosMarkerTopicSettings(visible=True)
-                for name in (DETECTION_CHANNEL, PATH_CHANNEL, c.SIM_OBJECTS.name)}
-        | {ROBOT_DESCRIPTION.name: fl.BaseRendererUrdfTopicSettings(visible=True)})
+        topics=topics)
     plot = fl.PlotConfig(
         paths=[fl.PlotSeries(value=f"{c.JOINT_STATES.name}.position[{i}]", enabled=True,
                              label=name, timestamp_method="receiveTime")

@@ -95,9 +95,9 @@ def run(args: argparse.Namespace) -> int:
     from runs.collection import CollectConfig, collect
     from runs.progress import say
 
-    pool = worker_pool(args, 1, args.max_restarts)
     if args.view is not None:
         announce_views(args.view, args.ray, args.workers or 1)
+    pool = worker_pool(args, 1, args.max_restarts)
     config = CollectConfig(
         mode=EpisodeKind(args.mode), episodes=args.episodes, out=args.out, seed=args.seed,
         split=Split(args.split),

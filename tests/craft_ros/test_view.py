@@ -42,12 +42,15 @@ def test_channels_cover_what_a_person_watches():
     by_name = {ch.name: ch for ch in view_channels()}
     for cam in c.CAMERAS:
         ch = by_name[compressed_topic(cam)]
-        assert ch.feed is Feed.IMAGE and ch.schema == "sensor_msgs/msg/CompressedImage"
-        assert ch.sources[0].name == c.color_topic(cam) and ch.max_hz == 10.0
+        assert ch.feed is Feed.IMAGE
+        assert ch.schema == "sensor_msgs/msg/CompressedImage"
+        assert ch.sources[0].name == c.color_topic(cam)
+        assert ch.max_hz == 10.0
     for topic in (c.JOINT_STATES, c.TF, c.TF_STATIC):
         assert by_name[topic.name].feed is Feed.RAW
         assert by_name[topic.name].schema == topic.type
-    assert by_name[c.TF_STATIC.name].latched and not by_name[c.TF.name].latched
+    assert by_name[c.TF_STATIC.name].latched
+    assert not by_name[c.TF.name].latched
     assert {DETECTION_CHANNEL, PATH_CHANNEL, STATUS_CHANNEL} <= set(by_name)
     assert len(by_name) == len(view_channels())
 
@@ -70,11 +73,11 @@ def test_rate_gate():
 
 
 def _joint_state(sec: int, nsec: int) -> object:
-    Time, Header, JointState = (STORE.types[t] for t in (
-        "builtin_interfaces/msg/Time", "std_msgs/msg/Header", "sensor_msgs/msg/JointState"))
-    return JointState(header=Header(stamp=Time(sec=sec, nanosec=nsec), frame_id=""),
-                      name=["a"], position=np.zeros(1), velocity=np.zeros(0),
-                      effort=np.zeros(0))
+    t = STORE.types
+    stamp = t["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
+    return t["sensor_msgs/msg/JointState"](
+        header=t["std_msgs/msg/Header"](stamp=stamp, frame_id=""), name=["a"],
+        position=np.zeros(1), velocity=np.zeros(0), effort=np.zeros(0))
 
 
 @pytest.mark.parametrize("little_endian", [True, False])
@@ -82,17 +85,17 @@ def test_cdr_stamp_of_header_first_and_sequences(little_endian: bool):
     js = STORE.serialize_cdr(_joint_state(12, 345), "sensor_msgs/msg/JointState",
                              little_endian=little_endian)
     assert cdr_stamp_ns(bytes(js), "sensor_msgs/msg/JointState") == 12_000_000_345
-    T = STORE.types
-    stamp = T["builtin_interfaces/msg/Time"](sec=3, nanosec=7)
-    tf = T["tf2_msgs/msg/TFMessage"](transforms=[T["geometry_msgs/msg/TransformStamped"](
-        header=T["std_msgs/msg/Header"](stamp=stamp, frame_id="panda_link0"),
+    t = STORE.types
+    stamp = t["builtin_interfaces/msg/Time"](sec=3, nanosec=7)
+    tf = t["tf2_msgs/msg/TFMessage"](transforms=[t["geometry_msgs/msg/TransformStamped"](
+        header=t["std_msgs/msg/Header"](stamp=stamp, frame_id="panda_link0"),
         child_frame_id="panda_link1",
-        transform=T["geometry_msgs/msg/Transform"](
-            translation=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
-            rotation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))])
+        transform=t["geometry_msgs/msg/Transform"](
+            translation=t["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+            rotation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))])
     data = bytes(STORE.serialize_cdr(tf, "tf2_msgs/msg/TFMessage", little_endian=little_endian))
     assert cdr_stamp_ns(data, "tf2_msgs/msg/TFMessage") == 3_000_000_007
-    empty = bytes(STORE.serialize_cdr(T["tf2_msgs/msg/TFMessage"](transforms=[]),
+    empty = bytes(STORE.serialize_cdr(t["tf2_msgs/msg/TFMessage"](transforms=[]),
                                       "tf2_msgs/msg/TFMessage", little_endian=little_endian))
     assert cdr_stamp_ns(empty, "tf2_msgs/msg/TFMessage") is None
     assert cdr_stamp_ns(data, "std_msgs/msg/String") is None
@@ -108,8 +111,10 @@ def test_image_compression_keeps_colours_and_rows():
     bgr = image_array(8, 6, "rgb8", 20, padded.tobytes())
     out = cv2.imdecode(np.frombuffer(encode_jpeg(bgr, 95), np.uint8), cv2.IMREAD_COLOR)
     assert out.shape == (8, 6, 3)
-    assert out[1, 2, 2] > 200 and out[1, 2, 0] < 60  # red stays red (BGR order)
-    assert out[6, 2, 0] > 200 and out[6, 2, 2] < 60
+    assert out[1, 2, 2] > 200
+    assert out[1, 2, 0] < 60
+    assert out[6, 2, 0] > 200
+    assert out[6, 2, 2] < 60
     grey = image_array(2, 2, "mono8", 2, bytes([0, 50, 100, 150]))
     assert grey.shape == (2, 2)
     with pytest.raises(ValueError, match="32FC1"):
@@ -119,8 +124,10 @@ def test_image_compression_keeps_colours_and_rows():
 def test_detection_is_a_sphere_with_its_label_or_nothing():
     found = DetectionReport(5, "red_cube", True, (0.5, -0.1, 0.02), 0.87)
     sphere, label = detection_shapes(found)
-    assert sphere.kind == "sphere" and sphere.points == ((0.5, -0.1, 0.02),)
-    assert label.kind == "text" and label.text == "red_cube 0.87"
+    assert sphere.kind == "sphere"
+    assert sphere.points == ((0.5, -0.1, 0.02),)
+    assert label.kind == "text"
+    assert label.text == "red_cube 0.87"
     assert label.points[0][2] > 0.02
     assert detection_shapes(DetectionReport(5, "red_cube", False, reason="occluded")) == ()
 
@@ -130,7 +137,8 @@ def test_path_is_the_tcp_through_the_trajectory():
     q = rng.uniform(-0.5, 0.5, size=(4, 7))
     names = list(reversed(c.ARM_JOINTS))  # any order of the joints
     (line,) = path_shapes(names, [list(row[::-1]) for row in q])
-    assert line.kind == "line_strip" and len(line.points) == 4
+    assert line.kind == "line_strip"
+    assert len(line.points) == 4
     np.testing.assert_allclose(np.array(line.points), fk(q)[:, :3, 3], atol=1e-12)
     assert path_shapes(list(c.ARM_JOINTS[:6]), [[0.0] * 6]) == ()
     assert path_shapes(list(c.ARM_JOINTS), []) == ()
@@ -150,7 +158,8 @@ def test_status_folds_stage_instruction_episodes_and_recorder():
         s = s.fold(topic, text)
     assert s == before
     d = s.to_dict()
-    assert d["stage"] == "SRP" and d["instruction"] == "pick up the red cube"
+    assert d["stage"] == "SRP"
+    assert d["instruction"] == "pick up the red cube"
     assert d["episode"] == {"id": "ep_train_000001", "target": "red_cube", "seed": 1}
     assert d["episodes"] == {"begun": 1, "ended": 1, "succeeded": 1, "total": 3,
                              "progress": "1/3"}
@@ -166,9 +175,9 @@ def test_ports_in_use_or_out_of_range_are_one_line_errors():
         port = s.getsockname()[1]
         with pytest.raises(ConfigError, match=f"port {port} on 127.0.0.1 is in use"):
             check_ports(port)
-    with pytest.raises(ConfigError, match="1..65535"):
+    with pytest.raises(ConfigError, match=r"1\.\.65535"):
         check_ports(65535, 2)
-    with pytest.raises(ConfigError, match="1..65535"):
+    with pytest.raises(ConfigError, match=r"1\.\.65535"):
         check_ports(0)
 
 
