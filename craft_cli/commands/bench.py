@@ -37,6 +37,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                           "ADDRESS), the same episodes, in one run")
     col.add_argument("--workers", type=int, default=2,
                      help="with --ray: local graphs, and graphs per Ray node (default 2)")
+    col.add_argument("--view", nargs="?", type=int, const=8765, default=None, metavar="PORT",
+                     help="the same episodes without the live view, with it and no client, "
+                          "and with a client watching every channel, in one run (default "
+                          "port 8765); the viewer's CPU share from /proc")
     col.add_argument("--out", type=Path, default=Path("bags/bench"), help="directory for JSON")
     col.set_defaults(func=run_collect)
     det = bsub.add_parser("detect", help="detector 3-D error against ground truth")
@@ -103,8 +107,17 @@ def run_record(args: argparse.Namespace) -> int:
 def run_collect(args: argparse.Namespace) -> int:
     """Run the collection benchmark."""
     from craft_ros.types import EpisodeKind
-    from runs.benchmarks.collect import bench_collect_modes, bench_collect_ray
+    from runs.benchmarks.collect import bench_collect_modes, bench_collect_ray, bench_collect_view
 
+    if args.view is not None:
+        from craft_ros.errors import ConfigError
+
+        if args.mode == "both" or args.ray is not None:
+            raise ConfigError("--view compares one mode on the local pool: --mode full or "
+                              "--mode srp, without --ray")
+        write_result(args.out, f"collect_view_{args.mode}", bench_collect_view(
+            EpisodeKind(args.mode), args.episodes, args.seed, args.view))
+        return 0
     if args.ray is not None:
         from craft_ros.errors import ConfigError
 

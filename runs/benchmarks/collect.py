@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -13,9 +15,14 @@ from craft_ros.bags.layout import list_bags, read_sidecar
 from craft_ros.bags.reader import decoded
 from craft_ros.episode import BagStatus
 from craft_ros.types import EpisodeKind
+from craft_ros.view import DEFAULT_PORT
+from launch_py.description import LaunchDescription
+from launch_py.launcher import Launcher
 from msgs_py import contract as c
+from nodes.common import UP_MARK
 from runs.collection import CollectConfig, collect
-from runs.pool import LocalPool, WorkerPool
+from runs.errors import RunError
+from runs.pool import Graph, LocalPool, WorkerPool
 from runs.ray_pool import RayPool, RayTarget, require_ray
 
 PARTS = ("physics", "render", "publish", "pacer_wait", "paused")
@@ -36,14 +43,16 @@ def _sim_timing(bag: Path) -> dict[str, float]:
 
 
 def bench_collect(mode: EpisodeKind, episodes: int = 5, seed: int = 0,
-                  out: Path | None = None, pool: WorkerPool | None = None) -> dict[str, Any]:
+                  out: Path | None = None, pool: WorkerPool | None = None,
+                  view_port: int | None = None) -> dict[str, Any]:
     """Collect `episodes` on pool (one local graph by default); the wall-time split per
-    episode."""
+    episode. view_port: with the live view (worker k on view_port + k)."""
     scratch = Path(tempfile.mkdtemp(prefix="craft-bench-collect-")) if out is None else out
     try:
         t0 = time.monotonic()
         summary = collect(CollectConfig(mode=mode, episodes=episodes, out=scratch / "bags",
-                                        seed=seed), pool or LocalPool(), echo=sys.stderr)
+                                        seed=seed, view_port=view_port),
+                          pool or LocalPool(), echo=sys.stderr)
         command_wall = time.monotonic() - t0
         rows: list[dict[str, Any]] = []
         for bag in list_bags(scratch / "bags"):
@@ -141,3 +150,123 @@ def bench_collect_modes(modes: tuple[EpisodeKind, ...], episodes: int, seed: int
         "full_to_srp_speedup": full["wall_per_episode_s"] / srp["wall_per_episode_s"],
         "srp_to_full_in_episode_wall": srp["mean_episode_wall_s"] / full["mean_episode_wall_s"],
         "paper_speedup": 2.5}
+
+
+def _cpu_seconds(pid: int) -> float | None:
+    """User + system CPU seconds of a process so far (None once it is gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+class NodeCpu:
+    """CPU seconds of one node in every graph a local pool starts (its graph factory),
+    sampled from /proc/<pid>/stat until stop(). Besides the total, the steady state: from
+    the node's "node up" log line (imports and set-up done) to its last sample."""
+
+    def __init__(self, node: str, period_s: float = 0.25) -> None:
+        self.node = node
+        self.period_s = period_s
+        self.graphs: list[Launcher] = []
+        self.last: dict[int, tuple[float, float]] = {}  # pid -> (wall, CPU s) last seen
+        self.up: dict[int, tuple[float, float]] = {}  # pid -> (wall, CPU s) once up
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def factory(self, description: LaunchDescription, log_dir: Path) -> Graph:
+        graph = Launcher(description, log_dir=log_dir)
+        self.graphs.append(graph)
+        return graph
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.period_s):
+            self.sample()
+
+    def sample(self) -> None:
+        for graph in list(self.graphs):
+            pid = graph.pid(self.node)
+            seconds = None if pid is None else _cpu_seconds(pid)
+            if pid is None or seconds is None:
+                continue
+            now = time.monotonic()
+            self.last[pid] = (now, seconds)
+            if pid not in self.up and subscribed_when_up(graph, self.node):
+                self.up[pid] = (now, seconds)
+
+    def stop(self) -> tuple[float, float | None]:
+        """Stop sampling; the node's CPU seconds over every graph, and its steady share of
+        a core (None if it never came up)."""
+        self._stop.set()
+        self._thread.join()
+        spans = [(self.last[p][0] - t0, self.last[p][1] - c0) for p, (t0, c0) in self.up.items()]
+        wall = sum(w for w, _ in spans)
+        steady = sum(s for _, s in spans) / wall if wall > 0 else None
+        return sum(cpu for _, cpu in self.last.values()), steady
+
+
+def subscribed_when_up(graph: Launcher, node: str) -> bool:
+    """Whether a node's log says it is constructed."""
+    proc = graph.processes.get(node)
+    try:
+        return proc is not None and UP_MARK in proc.log_path.read_text()
+    except OSError:
+        return False
+
+
+def _viewed(mode: EpisodeKind, episodes: int, seed: int, port: int, client: bool
+            ) -> dict[str, Any]:
+    from runs.view_client import ViewClient
+
+    cpu = NodeCpu("viewer")
+    watcher = ViewClient([port]).start() if client else None
+    try:
+        result = bench_collect(mode, episodes, seed, pool=LocalPool(graphs=cpu.factory),
+                               view_port=port)
+    finally:
+        stats = watcher.stop() if watcher is not None else None
+        cpu_s, steady = cpu.stop()
+    result["viewer_cpu_s"] = round(cpu_s, 2)
+    # over the whole run, the node's start (imports: rclpy, the SDK, OpenCV) included
+    result["viewer_cpu_share_of_a_core"] = round(cpu_s / result["run_wall_s"], 4) \
+        if result["run_wall_s"] else None
+    # once up: what the view costs while the collection runs
+    result["viewer_steady_cpu_share_of_a_core"] = None if steady is None else round(steady, 4)
+    if stats is not None:
+        result["client"] = stats.to_dict()
+    return result
+
+
+def bench_collect_view(mode: EpisodeKind, episodes: int, seed: int,
+                       port: int = DEFAULT_PORT) -> dict[str, Any]:
+    """The same episodes (same seeds) side by side in one run: without the live view, with
+    it and a client subscribed to every channel (right after, so that the two compared see
+    the same machine), then with it and no client (the viewer's idle cost)."""
+    from craft_ros.view import check_ports
+
+    check_ports(port)
+    plain = bench_collect(mode, episodes, seed)
+    watched = _viewed(mode, episodes, seed, port, client=True)
+    idle = _viewed(mode, episodes, seed, port, client=False)
+    if not watched.get("client", {}).get("messages"):
+        raise RunError("the view client received nothing: the with-client run measured "
+                       "no client")
+    rates = [r["episodes_per_wall_minute"] for r in (plain, idle, watched)]
+
+    def ratio(a: float | None, b: float | None) -> float | None:
+        return round(a / b, 3) if a and b else None
+
+    return {
+        "benchmark": "collect_view", "mode": mode.value, "episodes": episodes, "seed": seed,
+        "port": port, "without_view": plain, "view_no_client": idle, "view_with_client": watched,
+        "episodes_per_minute": {"without_view": rates[0], "view_no_client": rates[1],
+                                "view_with_client": rates[2]},
+        "ratio_with_client": ratio(rates[2], rates[0]),
+        "ratio_no_client": ratio(rates[1], rates[0]),
+        "viewer_cpu_share_no_client": idle["viewer_steady_cpu_share_of_a_core"],
+        "viewer_cpu_share_with_client": watched["viewer_steady_cpu_share_of_a_core"],
+        "viewer_cpu_share_no_client_start_included": idle["viewer_cpu_share_of_a_core"],
+        "goal_ratio_with_client": 0.9, "goal_viewer_cpu_share_no_client": 0.05,
+    }
