@@ -50,7 +50,7 @@ from craft_ros.view import (
 from msgs_py import contract as c
 from msgs_py.contract import SENSOR_QOS, Topic
 from msgs_py.messages import from_time, header, msg_class
-from nodes.common import main_for, qos_profile, subscription
+from nodes.common import main_for, make_executor, qos_profile, subscription
 from nodes.parameters import declare_config, param
 
 
@@ -90,6 +90,8 @@ def view_qos(topic: Topic) -> QoSProfile:
     return qos_profile(topic.qos)
 
 
+WATCH_S = 0.2  # a channel just subscribed starts flowing within this (wall seconds)
+
 _MARKER_TYPES = {"sphere": Marker.SPHERE, "text": Marker.TEXT_VIEW_FACING,
                  "line_strip": Marker.LINE_STRIP}
 
@@ -113,18 +115,13 @@ def marker_array(shapes: tuple[Shape, ...], stamp_ns: int) -> MarkerArray:
 
 
 class _Listener(ServerListener):
-    """The server's callbacks (on its own thread): note what was subscribed, wake the node."""
+    """The server's callbacks (on its own thread): note what was subscribed."""
 
-    def __init__(self, wake: Any, subscribed: queue.SimpleQueue[int]) -> None:
-        self.wake = wake
+    def __init__(self, subscribed: queue.SimpleQueue[int]) -> None:
         self.subscribed = subscribed
 
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         self.subscribed.put(channel.id)
-        self.wake.trigger()
-
-    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
-        self.wake.trigger()
 
 
 class ViewerNode(Node):
@@ -142,18 +139,19 @@ class ViewerNode(Node):
         self.gates: dict[str, RateGate] = {}
         self.last: dict[str, bytes] = {}  # latched sources: the last message, for new clients
         self._new: queue.SimpleQueue[int] = queue.SimpleQueue()
-        self._wake = self.create_guard_condition(self.reconcile)
         port = self.config.port
         try:
             self.server = foxglove.start_server(
                 name="craft", host=HOST, port=port, context=self.fg,
-                server_listener=_Listener(self._wake, self._new))
+                server_listener=_Listener(self._new))
         except RuntimeError as e:
             reason = str(e).split("FoxgloveError: ", 1)[-1]
             raise ConfigError(f"cannot serve the live view on {url(port)}: {reason}") from None
         for topic in STATUS_SOURCES:
             subscription(self, topic, functools.partial(self.on_status, topic.name))
         self.create_timer(self.config.poll_s, self.refresh)
+        # Who watches what, read from the server: a few calls into it, a few times a second.
+        self.create_timer(WATCH_S, self.reconcile)
         self.refresh()
         self.get_logger().info(f"live view on {url(port)}")
 
@@ -264,6 +262,19 @@ class ViewerNode(Node):
         fg = self.channels.get(next(ch.name for ch in self.plan if ch.feed is Feed.STATUS))
         if fg is not None and fg.has_sinks():
             fg.log(self.status.to_dict(), log_time=self.latest_ns)
+
+    def run(self) -> None:
+        """Spin until shutdown on the events executor (see nodes.common.make_executor): with
+        a client the callbacks run at the joint-state rate, and the wait-set executor's
+        rebuild per callback was most of their cost (it has no guard conditions, hence the
+        reconcile timer)."""
+        executor = make_executor()
+        executor.add_node(self)
+        try:
+            while self.context.ok():
+                executor.spin_once(timeout_sec=0.5)
+        finally:
+            executor.shutdown()
 
     def destroy_node(self) -> None:
         server = getattr(self, "server", None)

@@ -41,6 +41,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="the same episodes without the live view, with it and no client, "
                           "and with a client watching every channel, in one run (default "
                           "port 8765); the viewer's CPU share from /proc")
+    col.add_argument("--rounds", type=int, default=1,
+                     help="with --view: rounds of without / with a client, the order "
+                          "alternating (default 1)")
     col.add_argument("--out", type=Path, default=Path("bags/bench"), help="directory for JSON")
     col.set_defaults(func=run_collect)
     det = bsub.add_parser("detect", help="detector 3-D error against ground truth")
@@ -116,7 +119,7 @@ def run_collect(args: argparse.Namespace) -> int:
             raise ConfigError("--view compares one mode on the local pool: --mode full or "
                               "--mode srp, without --ray")
         write_result(args.out, f"collect_view_{args.mode}", bench_collect_view(
-            EpisodeKind(args.mode), args.episodes, args.seed, args.view))
+            EpisodeKind(args.mode), args.episodes, args.seed, args.view, args.rounds))
         return 0
     if args.ray is not None:
         from craft_ros.errors import ConfigError

@@ -14,6 +14,7 @@ from typing import Any
 from craft_ros.bags.layout import list_bags, read_sidecar
 from craft_ros.bags.reader import decoded
 from craft_ros.episode import BagStatus
+from craft_ros.errors import ConfigError
 from craft_ros.types import EpisodeKind
 from craft_ros.view import DEFAULT_PORT
 from launch_py.description import LaunchDescription
@@ -239,34 +240,55 @@ def _viewed(mode: EpisodeKind, episodes: int, seed: int, port: int, client: bool
     return result
 
 
+def _pooled(runs: list[dict[str, Any]]) -> float | None:
+    """Episodes per wall-minute over several runs of the same episodes."""
+    wall = sum(r["run_wall_s"] for r in runs)
+    return round(sum(r["episodes"] for r in runs) / (wall / 60), 3) if wall else None
+
+
 def bench_collect_view(mode: EpisodeKind, episodes: int, seed: int,
-                       port: int = DEFAULT_PORT) -> dict[str, Any]:
-    """The same episodes (same seeds) side by side in one run: without the live view, with
-    it and a client subscribed to every channel (right after, so that the two compared see
-    the same machine), then with it and no client (the viewer's idle cost)."""
+                       port: int = DEFAULT_PORT, rounds: int = 1) -> dict[str, Any]:
+    """The same episodes (same seeds) side by side in one run: each round without the live
+    view and with it and a client subscribed to every channel, one right after the other
+    (the order alternating between rounds, so that neither always goes first on a machine
+    whose load drifts); then once with the view and no client (the viewer's idle cost)."""
     from craft_ros.view import check_ports
 
+    if rounds < 1:
+        raise ConfigError(f"--rounds must be >= 1, got {rounds}")
     check_ports(port)
-    plain = bench_collect(mode, episodes, seed)
-    watched = _viewed(mode, episodes, seed, port, client=True)
+    plain: list[dict[str, Any]] = []
+    watched: list[dict[str, Any]] = []
+    for k in range(rounds):
+        for client in ((False, True) if k % 2 == 0 else (True, False)):
+            if client:
+                watched.append(_viewed(mode, episodes, seed, port, client=True))
+            else:
+                plain.append(bench_collect(mode, episodes, seed))
     idle = _viewed(mode, episodes, seed, port, client=False)
-    if not watched.get("client", {}).get("messages"):
-        raise RunError("the view client received nothing: the with-client run measured "
+    if not all(r.get("client", {}).get("messages") for r in watched):
+        raise RunError("the view client received nothing: a with-client run measured "
                        "no client")
-    rates = [r["episodes_per_wall_minute"] for r in (plain, idle, watched)]
+    rates = {"without_view": _pooled(plain), "view_with_client": _pooled(watched),
+             "view_no_client": idle["episodes_per_wall_minute"]}
 
     def ratio(a: float | None, b: float | None) -> float | None:
         return round(a / b, 3) if a and b else None
 
+    with_client = [r["viewer_steady_cpu_share_of_a_core"] for r in watched]
     return {
         "benchmark": "collect_view", "mode": mode.value, "episodes": episodes, "seed": seed,
-        "port": port, "without_view": plain, "view_no_client": idle, "view_with_client": watched,
-        "episodes_per_minute": {"without_view": rates[0], "view_no_client": rates[1],
-                                "view_with_client": rates[2]},
-        "ratio_with_client": ratio(rates[2], rates[0]),
-        "ratio_no_client": ratio(rates[1], rates[0]),
+        "port": port, "rounds": rounds,
+        "without_view": plain, "view_with_client": watched, "view_no_client": idle,
+        "episodes_per_minute": rates,
+        "per_round": [{"without_view": a["episodes_per_wall_minute"],
+                       "view_with_client": b["episodes_per_wall_minute"]}
+                      for a, b in zip(plain, watched, strict=True)],
+        "ratio_with_client": ratio(rates["view_with_client"], rates["without_view"]),
+        "ratio_no_client": ratio(rates["view_no_client"], rates["without_view"]),
         "viewer_cpu_share_no_client": idle["viewer_steady_cpu_share_of_a_core"],
-        "viewer_cpu_share_with_client": watched["viewer_steady_cpu_share_of_a_core"],
         "viewer_cpu_share_no_client_start_included": idle["viewer_cpu_share_of_a_core"],
+        "viewer_cpu_share_with_client": max((v for v in with_client if v is not None),
+                                            default=None),
         "goal_ratio_with_client": 0.9, "goal_viewer_cpu_share_no_client": 0.05,
     }
