@@ -1,14 +1,19 @@
-# `make demo`: about 15 minutes on 2 cores. Collect full-stage and SRP-only episodes of two
-# tasks, mix without and with SRP data, train both, evaluate both zero-shot.
-name: demo
-tasks: [yellow_can, grey_puck]
-n1: 3
-srp_ratio: 2
-arms: [wo_srp, w_srp]
+# `make demo`: about 15 minutes on 2 cores (tests/runs/test_demo_config.py keeps it small).
+# One full-stage and one SRP-only collection per task, shared by the seen-object policy (every
+# full-stage demo, evaluated on the test split) and the SRP comparison (the small version of
+# configs/experiment.yaml, evaluated zero-shot).
+tasks: [yellow_can, green_cylinder]
+full_episodes: 10
 train_steps: 3000
-eval_trials: 4
-eval_split: zeroshot
+seen_split: test
+seen_trials: 40
+srp_n1: 3
+srp_ratio: 2
+srp_trials: 20
+srp_split: zeroshot
 eval_init: random
 max_trial_s: 20.0
+export_fps: 10
 workers: 2
 seed: 0
+study: bags/results/srp_study

@@ -30,6 +30,16 @@ def recorder_graph(out_dir: str = "bags") -> LaunchDescription:
     ))
 
 
+def replay_graph(bag: str, out_dir: str, rate: float = 0.0) -> LaunchDescription:
+    """A bag replayed into a recorder (`craft replay` beside `craft launch recorder`); the
+    graph ends, exit 0, when the replay is done and the recorder has closed the episode."""
+    return LaunchDescription("replay", (
+        *recorder_graph(out_dir).nodes,
+        NodeSpec("nodes.replay_node", "replay", parameters={"bag": bag, "rate": float(rate)},
+                 use_sim_time=False),
+    ))
+
+
 def record_graph(out_dir: str = "bags") -> LaunchDescription:
     """The simulator and the recorder: bags of whatever episodes a task side announces."""
     return LaunchDescription("record", (

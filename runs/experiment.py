@@ -15,12 +15,13 @@ from __future__ import annotations
 import json
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any, TextIO
 
 from craft_ros.atomic import write_json_atomic, write_text_atomic
-from craft_ros.experiment import evaluation_source, training_source
+from craft_ros.experiment import Arm, evaluation_source, training_source
 from craft_ros.types import EpisodeKind, PolicyKind, Split
 from runs.collection import CollectConfig, collect
 from runs.errors import RunError
@@ -43,18 +44,34 @@ def _collected(out: Path, n: int) -> bool:
     return path.exists() and json.loads(path.read_text())["totals"]["episodes"] >= n
 
 
+def mix_arm(config: ExperimentConfig, arm: Arm, data: Path, mix_dir: Path,
+            report: Callable[[str], None]) -> dict[str, Any]:
+    """Write an arm's mixture from the collections under data (the same full-stage draw in
+    every arm of a sweep point: one stream per pool); its manifest."""
+    from craft_ros.mixing.mix import plan_mix, write_mix
+
+    plan = plan_mix([data / "full" / t for t in arm.full_tasks],
+                    [data / "srp" / t for t in arm.srp_tasks],
+                    arm.n1, arm.n2, seed=config.seed, per_task=True, report=report,
+                    srp_tasks=arm.srp_tasks)
+    write_mix(plan, mix_dir)
+    return plan.manifest
+
+
 def run_experiment(config: ExperimentConfig, out: Path, pool: WorkerPool,
-                   echo: TextIO | None = None) -> dict[str, Any]:
+                   echo: TextIO | None = None, data: Path | None = None,
+                   episode_store: Path | None = None) -> dict[str, Any]:
     """Run (or resume) every step, collections and evaluations on pool; returns and writes
-    the results."""
+    the results. data: where the collections are, episode_store: the detector's pass over each
+    bag (defaults out/data, out/episode_steps; `craft demo` shares its own)."""
     echo = sys.stderr if echo is None else echo  # the stderr of now, not of import time
     from craft_ros.mixing.cache import build_cache
-    from craft_ros.mixing.mix import plan_mix, write_mix
     from craft_ros.mixing.states import StepConfig
     from policies.state_train import StateTrainConfig, train_state
     from policies.train import train
 
     t_start = time.monotonic()
+    data = out / "data" if data is None else data
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "config.json", json.loads(json.dumps(asdict(config), default=str)))
     design = config.design()
@@ -65,7 +82,7 @@ def run_experiment(config: ExperimentConfig, out: Path, pool: WorkerPool,
     for kind, needed, split in ((EpisodeKind.FULL, full_needed, Split.TRAIN),
                                 (EpisodeKind.SRP, srp_needed, config.srp_split)):
         for task, n in needed.items():
-            d = out / "data" / kind.value / task
+            d = data / kind.value / task
             if n == 0 or _collected(d, n):
                 continue
             _log(echo, f"collecting {n} {kind.value} episodes of {task} ({split.value} scenes)")
@@ -78,7 +95,8 @@ def run_experiment(config: ExperimentConfig, out: Path, pool: WorkerPool,
                 raise ExperimentError(f"collection into {d} stopped before {n} episodes; "
                                       f"rerun the experiment to resume it")
             timings[f"collect_{kind.value}_{task}"] = time.monotonic() - t0
-    store = out / "episode_steps"  # one detector pass per bag, shared by every arm
+    # one detector pass per bag, shared by every arm
+    store = out / "episode_steps" if episode_store is None else episode_store
     trained: set[str] = set()
     for arm in arms:
         train_key = training_source(arm, arms).key
@@ -86,12 +104,7 @@ def run_experiment(config: ExperimentConfig, out: Path, pool: WorkerPool,
         # 2. Mix (the same full-stage draw in every arm of a sweep point: one stream per pool).
         if train_key not in trained and not (mix_dir / "manifest.json").exists():
             _log(echo, f"{arm.key}: mixing N1={arm.n1} N2={arm.n2} per task")
-            plan = plan_mix([out / "data" / "full" / t for t in arm.full_tasks],
-                            [out / "data" / "srp" / t for t in arm.srp_tasks],
-                            arm.n1, arm.n2, seed=config.seed, per_task=True,
-                            report=lambda line: _log(echo, line),
-                            srp_tasks=arm.srp_tasks)
-            write_mix(plan, mix_dir)
+            mix_arm(config, arm, data, mix_dir, lambda line: _log(echo, line))
             if config.policy is PolicyKind.VISION:
                 build_cache(mix_dir, progress=lambda line: _log(echo, line))
         for seed in config.train_seeds:

@@ -161,7 +161,16 @@ def plot_study(results: dict[str, Any], out: Path) -> None:
         plt.close(fig)
 
     sweep = [a for a in arms if a["kind"] in ("wo_srp", "w_srp", "upper")]
-    if sweep:
+    if sweep and len({a["sweep_n1"] for a in sweep}) == 1:  # one point: bars, not a sweep
+        fig, ax = plt.subplots(figsize=(5, 4))
+        pts = [point(a) for a in sweep]
+        colours = {"wo_srp": "#888", "w_srp": "#2a7", "upper": "#27a"}
+        ax.bar([a["label"].split(" (")[0] for a in sweep], [p[0] for p in pts],
+               yerr=[[p[1] for p in pts], [p[2] for p in pts]], capsize=6,
+               color=[colours[a["kind"]] for a in sweep])
+        finish(fig, ax, f"N1 = {sweep[0]['sweep_n1']}, 95% Wilson intervals", "sweep.png",
+               legend=False)
+    elif sweep:
         fig, ax = plt.subplots(figsize=(6, 4))
         for kind, colour in (("wo_srp", "#888"), ("w_srp", "#2a7"), ("upper", "#27a")):
             sel = [a for a in sweep if a["kind"] == kind]

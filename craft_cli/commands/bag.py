@@ -10,7 +10,7 @@ from pathlib import Path
 
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import list_bags
-from craft_ros.bags.reader import BagInfo, bag_info, verify_bag
+from craft_ros.bags.reader import bag_info, format_info, verify_bag
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -39,31 +39,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="ROS_DOMAIN_ID to publish on, e.g. a `craft launch` graph's (default: "
                    "the environment's); discovery stays on this machine, as in craft launch")
     r.set_defaults(func=run_replay)
-
-
-def format_info(info: BagInfo) -> str:
-    """Human-readable `bag info`."""
-    lines = [f"bag:       {info.path}",
-             f"size:      {info.size_bytes / 1e6:.1f} MB ({info.storage}, "
-             f"{info.compression} chunks)",
-             f"duration:  {info.duration_s:.3f} s sim time",
-             f"messages:  {sum(t.count for t in info.topics)}"]
-    s = info.summary
-    if s is not None:
-        outcome = "-" if s.success is None else ("success" if s.success else "failure")
-        lines += [f"episode:   {s.episode_id} [{s.kind.value}] seed={s.seed} "
-                  f"split={s.split.value} status={s.status.value}",
-                  f"target:    {s.target}", f"task:      {s.instruction}",
-                  f"outcome:   {outcome} score={s.score}"]
-        t0 = s.start_ns
-        stages = "  ".join(f"{seg.stage.value} {(seg.start_ns - t0) / 1e9:.2f}-"
-                           f"{(seg.end_ns - t0) / 1e9:.2f}s" for seg in s.segments)
-        lines.append(f"stages:    {stages or '-'}")
-    width = max(len(t.name) for t in info.topics) if info.topics else 10
-    lines.append("topics:")
-    for t in info.topics:
-        lines.append(f"  {t.name:<{width}}  {t.count:>7}  {t.rate_hz:8.2f} Hz  {t.type}")
-    return "\n".join(lines)
 
 
 def run_info(args: argparse.Namespace) -> int:

@@ -1,16 +1,19 @@
-"""`craft demo`: the main job end to end on the embedded PyBullet sim (configs/demo.yaml)."""
+"""`craft demo`: what the tool does, step by step, on the embedded PyBullet sim
+(configs/demo.yaml); OUT/report.md shows every figure."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-DEMO_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "demo.yaml"
+REPO = Path(__file__).resolve().parents[2]
+DEMO_CONFIG = REPO / "configs" / "demo.yaml"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the subcommand."""
-    p = sub.add_parser("demo", help="collect, mix, train and evaluate on the PyBullet sim")
+    p = sub.add_parser("demo", help="collect, inspect, mix, train, evaluate, replay, export and "
+                                    "compare on the PyBullet sim, with a report")
     p.add_argument("--out", type=Path, default=Path("bags/demo"),
                    help="output directory (an existing one is resumed)")
     p.add_argument("--config", type=Path, default=DEMO_CONFIG)
@@ -18,15 +21,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run (or resume) the demo experiment and print the success table."""
-    from runs.experiment import run_experiment
-    from runs.experiment_config import ExperimentConfig
+    """Run (or resume) the demo; one line per step, then where the report is."""
+    from runs.demo import run_demo
+    from runs.demo_config import DemoConfig
     from runs.pool import LocalPool
-    from runs.study import results_table
 
-    config = ExperimentConfig.load(args.config)
-    results = run_experiment(config, args.out, LocalPool(config.workers))
-    print(results_table(results))
-    print(f"bags, manifests, checkpoints and plots under {args.out}/ "
-          f"(N1 sweep plot: {args.out / 'sweep.png'}); wall {results['wall_s']} s")
+    config = DemoConfig.load(args.config)
+    report = run_demo(config, args.out, LocalPool(config.workers), repo=REPO)
+    print(f"[demo] report with every figure: {args.out / 'report.md'} "
+          f"({report.total_wall_s / 60:.1f} min of steps)")
     return 0
