@@ -36,8 +36,10 @@ from runs.demo_plots import (
     KindCost,
     MixBar,
     Rate,
+    collect_plot,
     cost_plot,
     eval_plot,
+    export_plot,
     mix_plot,
     replay_plot,
     srp_plot,
@@ -159,7 +161,7 @@ class Demo:
                 f"--workers {self.config.workers} --out {self.shown}/data/{kind.value}/{task}")
 
     def collect(self) -> StepReport:
-        rows, commands, artefacts = [], [], []
+        rows, commands, artefacts, bars = [], [], [], []
         for kind, task, d, n, split in self.collections():
             if _summary(d)["totals"]["episodes"] < n:
                 collect(CollectConfig(mode=kind, episodes=n, out=d, split=split,
@@ -172,14 +174,18 @@ class Demo:
             rows.append(f"| {KIND_LABEL[kind]} | {task} | {split.value} | {t['episodes']} | "
                         f"{t['succeeded']} | {t['discarded']} | {t['skipped_scenes']} | "
                         f"{t['wall_s']:.0f} s |")
+            bars.append((f"{KIND_LABEL[kind]}\n{task}", t["episodes"], t["discarded"],
+                         t["skipped_scenes"]))
             commands.append(self._collect_command(kind, task, n, split))
             artefacts.append(Artefact(f"data/{kind.value}/{task}/summary.json",
                                       f"{KIND_LABEL[kind]} {task}: the collection's summary"))
+        collect_plot(self.out / "collect.png", *(list(x) for x in zip(*bars, strict=True)))
+        artefacts.insert(0, Artefact("collect.png", "the collections", figure=True))
         c = self.config
         n = len(c.tasks)
         line = (f"collect: {n * c.full_episodes} full-stage ({c.full_episodes} per task, train "
                 f"split) and {n * c.srp_episodes} SRP-only episodes ({c.srp_episodes} per task, "
-                f"{c.srp_split.value} split) of {', '.join(c.tasks)} -> data/")
+                f"{c.srp_split.value} split) of {', '.join(c.tasks)} -> collect.png")
         body = "\n".join([
             "| kind | task | split | complete | lifted and held | attempts discarded | scenes "
             "skipped | wall |", "|---|---|---|---|---|---|---|---|", *rows])
@@ -462,7 +468,9 @@ class Demo:
 
         c = self.config
         ds = self.out / "lerobot"
-        sources = tuple(d for _, _, d, _, _ in self.collections())
+        dirs = [d for _, _, d, _, _ in self.collections()]
+        # complete episodes only: a resumed collection keeps its interrupted attempts' bags
+        sources = tuple(b for d in dirs for b in _complete_bags(d))
         if not (ds / "meta" / "info.json").exists():
             r = export_lerobot(ExportConfig(sources, ds, "craft-ros/demo", c.export_fps,
                                             Media.VIDEO))
@@ -471,6 +479,7 @@ class Demo:
                       "skipped": len(r.skipped)}
             write_json_atomic(self.out / "export.json", result)
         result = json.loads((self.out / "export.json").read_text())
+        export_plot(self.out / "export.png", *exported_frames(ds))
         kinds = ", ".join(f"{v} {k}" for k, v in sorted(result["kinds"].items()))
         subtasks = ", ".join(f"{k} {v}" for k, v in result["subtask_frames"].items())
         line = (f"export: LeRobot v3.0 dataset of {result['episodes']} episodes ({kinds}), "
@@ -479,10 +488,12 @@ class Demo:
         body = ("Stages are subtasks (`SRP` = 0, `PIP` = 1, per-frame `subtask_index`); "
                 "`LeRobotDataset('craft-ros/demo', root='lerobot')` reads it (README, "
                 "\"LeRobot export\").")
-        src = " ".join(f"{self.shown}/{_rel(d, self.out)}" for d in sources)
+        src = " ".join(f"{self.shown}/{_rel(d, self.out)}" for d in dirs)
         return StepReport("export", "Export", line, body,
                           (f"craft export lerobot {src} --out ds --fps {c.export_fps}",),
-                          (Artefact("lerobot/meta/info.json", "the dataset's features"),
+                          (Artefact("export.png", "frames per exported episode by subtask",
+                                    figure=True),
+                           Artefact("lerobot/meta/info.json", "the dataset's features"),
                            Artefact("export.json", "what was exported")))
 
     # -- the study
@@ -566,6 +577,23 @@ class Demo:
                       Artefact("summary.png", "cost per episode, the seen-object policy, the "
                                "SRP comparison", figure=True),
                       round(sum(s.wall_s for s in steps), 1))
+
+
+def exported_frames(ds: Path) -> tuple[list[str], list[int], list[int]]:
+    """Per episode of a LeRobot export: its kind, SRP frames, PIP frames."""
+    import pyarrow.parquet as pq
+
+    episodes = pq.read_table(ds / "meta" / "episodes").to_pydict()
+    kind = dict(zip(episodes["episode_index"], episodes["craft/kind"], strict=True))
+    subtasks = pq.read_table(ds / "meta" / "subtasks.parquet").to_pandas()
+    srp_code = int(subtasks["subtask_index"]["SRP"])
+    frames = pq.read_table(ds / "data", columns=["episode_index", "subtask_index"]).to_pydict()
+    counts: dict[int, list[int]] = {e: [0, 0] for e in kind}
+    for e, sub in zip(frames["episode_index"], frames["subtask_index"], strict=True):
+        counts[e][0 if sub == srp_code else 1] += 1
+    order = sorted(kind)
+    return ([KIND_LABEL[EpisodeKind(kind[e])] for e in order], [counts[e][0] for e in order],
+            [counts[e][1] for e in order])
 
 
 def experiment_yaml(config: ExperimentConfig) -> str:

@@ -195,3 +195,41 @@ def summary_plot(path: Path, costs: Sequence[KindCost], seen: Sequence[Rate], se
     _srp_axes(axes[2], groups)
     axes[2].set_title("3. SRP comparison (demo, then the shipped study)", fontsize=10)
     return save(fig, path)
+
+
+def collect_plot(path: Path, labels: Sequence[str], complete: Sequence[int],
+                 discarded: Sequence[int], skipped: Sequence[int]) -> Path:
+    """Per collection: complete episodes, attempts discarded and retried, scenes skipped."""
+    fig, ax = _pyplot().subplots(figsize=(6.5, 3.8))
+    xs = list(range(len(labels)))
+    for dx, values, colour, name in ((-0.25, complete, BLUE, "complete episodes"),
+                                     (0.0, discarded, ORANGE, "attempts discarded, retried"),
+                                     (0.25, skipped, GREY, "scenes skipped (no feasible grasp, "
+                                                           "detection)")):
+        ax.bar([x + dx for x in xs], values, 0.25, color=colour, label=name)
+        for x, v in zip(xs, values, strict=True):
+            ax.text(x + dx, v, str(v), ha="center", va="bottom", fontsize=8)
+    ax.set_xticks(xs, labels, fontsize=8)
+    ax.set_ylabel("count")
+    ax.legend(fontsize=8)
+    ax.set_title("the collections")
+    return save(fig, path)
+
+
+def export_plot(path: Path, kinds: Sequence[str], srp: Sequence[int], pip: Sequence[int]) -> Path:
+    """Frames per exported episode, by subtask (the stage tags), episodes in dataset order."""
+    fig, ax = _pyplot().subplots(figsize=(7, 3.6))
+    xs = list(range(len(kinds)))
+    ax.bar(xs, srp, 0.8, color=GREEN, label="subtask SRP")
+    ax.bar(xs, pip, 0.8, bottom=list(srp), color=BLUE, label="subtask PIP")
+    changes = [i for i in range(1, len(kinds)) if kinds[i] != kinds[i - 1]]
+    for i in changes:
+        ax.axvline(i - 0.5, color="#555", lw=1, ls="--")
+    for start, end in zip([0, *changes], [*changes, len(kinds)], strict=True):
+        ax.text((start + end - 1) / 2, max(s + p for s, p in zip(srp, pip, strict=True)) * 1.05,
+                kinds[start], ha="center", fontsize=8)
+    ax.set_xlabel("episode of the LeRobot dataset")
+    ax.set_ylabel("frames")
+    ax.set_ylim(0, max(s + p for s, p in zip(srp, pip, strict=True)) * 1.18)
+    ax.legend(fontsize=8, loc="upper right")
+    return save(fig, path)
