@@ -26,6 +26,7 @@ import yaml
 
 from craft_ros.atomic import write_json_atomic, write_text_atomic
 from craft_ros.bags.layout import list_bags, read_sidecar
+from craft_ros.bags.memo import once_per_bag
 from craft_ros.bags.reader import bag_info, format_info, verify_bag
 from craft_ros.episode import BagStatus
 from craft_ros.report import Artefact, Report, StepReport, write_report
@@ -89,10 +90,11 @@ def run_steps(steps: Sequence[Step], records: Path, echo: TextIO) -> list[StepRe
             t0 = time.monotonic()
             try:
                 report = step.run()
-            except RunError as e:
+            except (RunError, OSError) as e:  # interrupted, a node that kept dying, a full disk
                 if tty:
                     print(CLEAR_LINE, end="", file=echo)
-                raise DemoError(f"step {i}/{len(steps)} ({step.title}) stopped: {e}; rerun "
+                why = f"{e.filename}: {e.strerror}" if isinstance(e, OSError) else str(e)
+                raise DemoError(f"step {i}/{len(steps)} ({step.title}) stopped: {why}; rerun "
                                 f"the demo to continue") from None
             report = StepReport(report.key, report.title, report.line, report.body,
                                 report.commands, report.artefacts,
@@ -206,6 +208,7 @@ class Demo:
             if not sheet.exists():
                 contact_sheet(bag, sheet)
             info = bag_info(bag)
+            (self.out / "info").mkdir(exist_ok=True)
             write_text_atomic(self.out / "info" / f"{kind}.txt", format_info(info) + "\n")
             s = info.summary
             assert s is not None  # a complete episode bag
@@ -216,27 +219,33 @@ class Demo:
                                    f"({KIND_LABEL[EpisodeKind(kind)]}), stage bands",
                                    figure=True),
                           Artefact(f"info/{kind}.txt", f"craft bag info {bag.name}")]
-        lines, bad = [], []
+        lines, bad, complete, others = [], [], 0, 0
         for _, _, d, _, _ in self.collections():
             for bag in list_bags(d):
                 report = verify_bag(bag)
-                status = read_sidecar(bag).status.value
-                lines.append(f"{'ok  ' if report.ok else 'FAIL'} {_rel(bag, self.out)} [{status}]"
+                status = read_sidecar(bag).status
+                lines.append(f"{'ok  ' if report.ok else 'FAIL'} {_rel(bag, self.out)} "
+                             f"[{status.value}]"
                              + ("" if report.ok else f": {'; '.join(report.problems)}"))
-                if not report.ok and status == BagStatus.COMPLETE.value:
-                    bad.append(bag.name)
+                if status is BagStatus.COMPLETE:
+                    complete += 1
+                    bad += [] if report.ok else [bag.name]
+                else:
+                    others += 1
         write_text_atomic(self.out / "verify.txt", "\n".join(lines) + "\n")
         artefacts.append(Artefact("verify.txt", "craft bag verify of every bag"))
-        ok = sum(1 for x in lines if x.startswith("ok"))
-        line = (f"inspect: contact sheets of {stages[0]} and {stages[1]}; {ok} of {len(lines)} "
-                f"bags verify, {len(bad)} complete ones fail -> sheets/full.png, sheets/srp.png")
+        ok = complete - len(bad)
+        kept = f" (and {others} discarded or interrupted attempts, kept as such)" if others else ""
+        line = (f"inspect: contact sheets of {stages[0]} and {stages[1]}; {ok} of {complete} "
+                f"complete bags verify{kept} -> sheets/full.png, sheets/srp.png")
         full, srp = (self.out / "info" / f"{k}.txt" for k in ("full", "srp"))
         body = "\n".join(["`craft bag info` of the full-stage bag:", "", "```",
                           full.read_text().rstrip(), "```", "",
                           "and of the SRP-only bag:", "", "```", srp.read_text().rstrip(), "```",
-                          "", f"`craft bag verify`: {ok} of {len(lines)} bags ok "
-                          f"(complete ones failing: {', '.join(bad) or 'none'}); every line in "
-                          "[verify.txt](verify.txt)."])
+                          "", f"`craft bag verify`: {ok} of {complete} complete bags ok "
+                          f"(failing: {', '.join(bad) or 'none'}); {others} attempts discarded "
+                          "after a failed motion (and retried in another scene) are reported as "
+                          "such; every line in [verify.txt](verify.txt)."])
         shown = [f"{self.shown}/{_rel(b, self.out)}" for b in self.shown_bags()]
         commands = (f"craft bag contact-sheet {shown[0]} --out full.png",
                     f"craft bag contact-sheet {shown[1]} --out srp.png",
@@ -257,7 +266,8 @@ class Demo:
                     continue
                 s = _summary(d)
                 done = [e for e in s["episodes"] if e["status"] == BagStatus.COMPLETE.value]
-                walls += [e["timings"]["wall_s"] for e in done if "wall_s" in e["timings"]]
+                walls += [sum(e["timings"]["wall_s"].values()) for e in done  # per phase
+                          if e["timings"].get("wall_s")]
                 sims += [e["sim_s"] for e in done]
                 worker_s += s["totals"]["wall_s"] * s["totals"].get("workers", 1)
                 episodes += s["totals"]["episodes"]
@@ -524,6 +534,7 @@ class Demo:
 
     def srp(self) -> StepReport:
         c = self.config
+        (self.out / "srp_study").mkdir(exist_ok=True)
         write_text_atomic(self.out / "srp_study" / "experiment.yaml",
                           experiment_yaml(self.experiment))
         results = run_experiment(self.experiment, self.out / "srp_study", self.pool,
@@ -610,7 +621,7 @@ def run_demo(config: DemoConfig, out: Path, pool: WorkerPool, echo: TextIO | Non
     echo = sys.stdout if echo is None else echo
     out.mkdir(parents=True, exist_ok=True)
     (out / LOG).parent.mkdir(parents=True, exist_ok=True)
-    with open(out / LOG, "a") as log, contextlib.redirect_stderr(log):
+    with open(out / LOG, "a") as log, contextlib.redirect_stderr(log), once_per_bag():
         demo = Demo(config, out, pool, log, repo)
         steps = run_steps(demo.steps(), out / STEPS_DIR, echo)
         report = demo.report(steps)

@@ -26,6 +26,7 @@ from rosbags.rosbag2 import ReaderError
 from craft_ros.bags.continuity import Hole, find_holes
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import CUSTOM_DATA_KEY, read_sidecar
+from craft_ros.bags.memo import remembered
 from craft_ros.episode import (
     BagStatus,
     EpisodeError,
@@ -119,7 +120,10 @@ def _open_error(bag: Path, e: Exception) -> BagError:
 
 def bag_info(bag: Path) -> BagInfo:
     """Topics, counts, rates, span and episode summary of a bag."""
-    bag = Path(bag)
+    return remembered("info", bag, (), lambda: _bag_info(Path(bag)))
+
+
+def _bag_info(bag: Path) -> BagInfo:
     if not bag.is_dir():
         raise BagError(f"{bag}: no such bag directory")
     try:
@@ -254,7 +258,10 @@ class VerifyReport:
 
 def verify_bag(bag: Path, required: tuple[str, ...] = REQUIRED_TOPICS) -> VerifyReport:
     """Check a bag end to end; every problem is one line naming what is wrong."""
-    bag = Path(bag)
+    return remembered("verify", bag, tuple(required), lambda: _verify_bag(Path(bag), required))
+
+
+def _verify_bag(bag: Path, required: tuple[str, ...]) -> VerifyReport:
     problems: list[str] = []
     try:
         sidecar = read_sidecar(bag)

@@ -22,6 +22,7 @@ from rosbags.rosbag2 import ReaderError
 
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import CUSTOM_DATA_KEY, read_sidecar
+from craft_ros.bags.memo import remembered
 from craft_ros.bags.reader import cdr_stamp_ns
 from craft_ros.bags.writer import typestore
 from craft_ros.episode import EpisodeError, EpisodeSummary, Segment
@@ -185,7 +186,10 @@ class BagScan:
 
 def scan_bag(bag: Path) -> BagScan:
     """Camera sizes and rates and the table frame stamps, without decoding images."""
-    bag = Path(bag)
+    return remembered("scan", bag, (), lambda: _scan_bag(Path(bag)))
+
+
+def _scan_bag(bag: Path) -> BagScan:
     topics = {c.color_topic(cam): cam for cam in c.CAMERAS}
     stamps: dict[str, list[int]] = {cam: [] for cam in c.CAMERAS}
     sizes: dict[str, tuple[int, int]] = {}
