@@ -5,6 +5,7 @@
 tasks: [yellow_can, green_cylinder]
 full_episodes: 10
 train_steps: 3000
+train_threads: 1
 seen_split: test
 seen_trials: 40
 srp_n1: 3

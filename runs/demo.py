@@ -618,7 +618,10 @@ def run_demo(config: DemoConfig, out: Path, pool: WorkerPool, echo: TextIO | Non
              repo: Path = Path(".")) -> Report:
     """Run (or resume) every step; write OUT/report.md and OUT/demo.json; the report.
     repo: where config.study is when relative."""
+    import torch
+
     echo = sys.stdout if echo is None else echo
+    torch.set_num_threads(config.train_threads)
     out.mkdir(parents=True, exist_ok=True)
     (out / LOG).parent.mkdir(parents=True, exist_ok=True)
     with open(out / LOG, "a") as log, contextlib.redirect_stderr(log), once_per_bag():

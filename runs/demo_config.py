@@ -36,6 +36,9 @@ class DemoConfig:
     tasks: tuple[str, ...] = ("yellow_can", "green_cylinder")
     full_episodes: int = 10  # full-stage demos per task: the seen-object policy trains on all
     train_steps: int = 3000  # optimiser steps of every policy the demo trains
+    # torch threads while training: on 2 cores two threads spin against any other process
+    # (measured beside a test run: 0.8 optimiser steps/s with 2 threads, 37 with 1)
+    train_threads: int = 1
     seen_split: Split = Split.TEST
     seen_trials: int = 40  # the seen-object policy's closed-loop trials
     srp_n1: int = 3  # SRP comparison: full-stage episodes per task (drawn from the above)
@@ -54,7 +57,8 @@ class DemoConfig:
         if not self.tasks:
             raise ConfigError("tasks must name at least one seen object")
         resolve_objects(self.tasks)
-        for name in ("full_episodes", "train_steps", "srp_n1", "srp_ratio", "srp_trials"):
+        for name in ("full_episodes", "train_steps", "train_threads", "srp_n1", "srp_ratio",
+                     "srp_trials"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.seen_trials < MIN_SEEN_TRIALS:
