@@ -454,8 +454,9 @@ class Demo:
         counts = {t.name: t.count for t in first.topics}
         recounts = {t.name: t.count for t in second.topics}
         topics = sorted(counts)
-        replay_plot(root / "replay.png", topics, [counts[t] for t in topics],
-                    [recounts.get(t, 0) for t in topics])
+        shown = [t for t in topics if counts[t] or recounts.get(t)]  # declared, never sent: out
+        replay_plot(root / "replay.png", shown, [counts[t] for t in shown],
+                    [recounts.get(t, 0) for t in shown])
         same = sum(1 for t in topics if recounts.get(t) == counts[t])
         ok = verify_bag(again).ok
         total, retotal = sum(counts.values()), sum(recounts.values())
@@ -464,10 +465,10 @@ class Demo:
                 f"equal, the new bag {'verifies' if ok else 'FAILS verify'} -> replay/replay.png")
         body = "\n".join(["| topic | recorded | re-recorded |", "|---|---|---|",
                           *(f"| `{t}` | {counts[t]} | {recounts.get(t, 0)} |" for t in topics)])
-        shown = f"{self.shown}/{_rel(bag, self.out)}"
+        path = f"{self.shown}/{_rel(bag, self.out)}"
         return StepReport("replay", "Replay", line, body,
                           ("craft launch recorder --params rec.yaml   # out_dir: again/; prints "
-                           "its ROS_DOMAIN_ID", f"craft replay {shown} --rate 0 --domain-id N",
+                           "its ROS_DOMAIN_ID", f"craft replay {path} --rate 0 --domain-id N",
                            f"craft bag verify again/{bag.name}"),
                           (Artefact("replay/replay.png", "messages per topic, recorded and "
                                     "re-recorded", figure=True),
@@ -596,8 +597,8 @@ def exported_frames(ds: Path) -> tuple[list[str], list[int], list[int]]:
 
     episodes = pq.read_table(ds / "meta" / "episodes").to_pydict()
     kind = dict(zip(episodes["episode_index"], episodes["craft/kind"], strict=True))
-    subtasks = pq.read_table(ds / "meta" / "subtasks.parquet").to_pandas()
-    srp_code = int(subtasks["subtask_index"]["SRP"])
+    subtasks = pq.read_table(ds / "meta" / "subtasks.parquet").to_pydict()
+    srp_code = dict(zip(subtasks["subtask"], subtasks["subtask_index"], strict=True))["SRP"]
     frames = pq.read_table(ds / "data", columns=["episode_index", "subtask_index"]).to_pydict()
     counts: dict[int, list[int]] = {e: [0, 0] for e in kind}
     for e, sub in zip(frames["episode_index"], frames["subtask_index"], strict=True):

@@ -152,13 +152,14 @@ def eval_plot(path: Path, rates: Sequence[Rate], title: str, goal: float | None)
 def replay_plot(path: Path, topics: Sequence[str], original: Sequence[int],
                 again: Sequence[int]) -> Path:
     """Messages per topic in the bag and in its re-recording."""
-    fig, ax = _pyplot().subplots(figsize=(6.5, 0.3 * len(topics) + 1.2))
+    fig, ax = _pyplot().subplots(figsize=(6.5, 0.2 * len(topics) + 1.2))
     ys = list(range(len(topics)))
     ax.barh([y - 0.2 for y in ys], original, 0.4, color=BLUE, label="recorded")
     ax.barh([y + 0.2 for y in ys], again, 0.4, color=GREEN, label="replayed and re-recorded")
     ax.set_yticks(ys, topics, fontsize=7)
     ax.set_xscale("log")
     ax.set_xlabel("messages (log scale)")
+    ax.set_title("replay at full speed into a recorder: messages per topic", fontsize=10)
     ax.invert_yaxis()
     ax.legend(fontsize=8)
     return save(fig, path)
@@ -226,10 +227,10 @@ def export_plot(path: Path, kinds: Sequence[str], srp: Sequence[int], pip: Seque
     for i in changes:
         ax.axvline(i - 0.5, color="#555", lw=1, ls="--")
     for start, end in zip([0, *changes], [*changes, len(kinds)], strict=True):
-        ax.text((start + end - 1) / 2, max(s + p for s, p in zip(srp, pip, strict=True)) * 1.05,
-                kinds[start], ha="center", fontsize=8)
+        ax.text((start + end - 1) / 2, max(s + p for s, p in zip(srp, pip, strict=True)) * 1.08,
+                f"{kinds[start]} ({end - start})", ha="center", fontsize=8)
     ax.set_xlabel("episode of the LeRobot dataset")
     ax.set_ylabel("frames")
-    ax.set_ylim(0, max(s + p for s, p in zip(srp, pip, strict=True)) * 1.18)
-    ax.legend(fontsize=8, loc="upper right")
+    ax.set_ylim(0, max(s + p for s, p in zip(srp, pip, strict=True)) * 1.35)
+    ax.legend(fontsize=8, loc="upper center", ncol=2)
     return save(fig, path)
