@@ -19,13 +19,14 @@ from runs.experiment_config import ExperimentConfig
 MIN_SEEN_TRIALS = 30  # the seen-object policy's interval must say something
 BUDGET_MIN = 18.0  # the estimate of a fresh demo on 2 cores must stay below this
 
-# Measured on a 2-core machine (README, "Measured on these machines"): wall seconds per episode
-# and per trial with 2 worker graphs, optimiser steps per second, everything else.
-FULL_EPISODE_WALL_S = 18.0
-SRP_EPISODE_WALL_S = 7.0
-TRAIN_STEPS_PER_S = 75.0
-TRIAL_WALL_S = 3.0
-FIXED_WALL_S = 150.0  # graph start-ups, the bag pass of each mixture, sheets, replay, export
+# Measured by the demo of 2026-12-21 on 2 cores (15.9 min; bags/results/demo/report.md): wall
+# seconds per episode and per trial with 2 worker graphs, optimiser steps per second with one
+# thread, everything else (inspect, mix, replay, export, the detector's pass over the bags).
+FULL_EPISODE_WALL_S = 16.0
+SRP_EPISODE_WALL_S = 8.0
+TRAIN_STEPS_PER_S = 35.0
+TRIAL_WALL_S = 2.7
+FIXED_WALL_S = 90.0
 
 
 @dataclass(frozen=True)
