@@ -558,8 +558,13 @@ class Demo:
             "", results_table(results), "",
             f"Beside it, for scale, the shipped study (`{c.study}/results.json`: `craft "
             "experiment configs/experiment.yaml`, 3 tasks, 3 training seeds, 201 paired trials "
-            "for N1 = 2 and 60 for N1 = 5; README, \"The SRP study, shipped config\"). Neither "
-            "finds SRP-only data raising the zero-shot placed rate at these sizes."])
+            "for N1 = 2 and 60 for N1 = 5; README, \"The SRP study, shipped config\"): "
+            + "; ".join(f"{x['name']} {x['difference']:+.2f} (McNemar p = {x['mcnemar_p']:.2f})"
+                        for x in (self.shipped() or {}).get("comparisons", []))
+            + f". The demo's pair: {cmp['difference']:+.2f} (p = {cmp['mcnemar_p']:.2f}, "
+            f"intervals {'separate' if cmp['intervals_separate'] else 'overlapping'}); with "
+            f"{c.srp_trials} trials per arm its interval is about +-0.2, the study's "
+            "is the one to read."])
         return StepReport("srp", "SRP comparison (small version of the study)", line, body,
                           (f"craft experiment {self.shown}/srp_study/experiment.yaml --out srp"
                            "   # the same pair on its own (collects its own data)",
