@@ -26,6 +26,7 @@ from rosbags.rosbag2 import ReaderError
 from craft_ros.bags.continuity import Hole, find_holes
 from craft_ros.bags.errors import BagError
 from craft_ros.bags.layout import CUSTOM_DATA_KEY, read_sidecar
+from craft_ros.bags.memo import remembered
 from craft_ros.episode import (
     BagStatus,
     EpisodeError,
@@ -119,7 +120,10 @@ def _open_error(bag: Path, e: Exception) -> BagError:
 
 def bag_info(bag: Path) -> BagInfo:
     """Topics, counts, rates, span and episode summary of a bag."""
-    bag = Path(bag)
+    return remembered("info", bag, (), lambda: _bag_info(Path(bag)))
+
+
+def _bag_info(bag: Path) -> BagInfo:
     if not bag.is_dir():
         raise BagError(f"{bag}: no such bag directory")
     try:
@@ -254,7 +258,10 @@ class VerifyReport:
 
 def verify_bag(bag: Path, required: tuple[str, ...] = REQUIRED_TOPICS) -> VerifyReport:
     """Check a bag end to end; every problem is one line naming what is wrong."""
-    bag = Path(bag)
+    return remembered("verify", bag, tuple(required), lambda: _verify_bag(Path(bag), required))
+
+
+def _verify_bag(bag: Path, required: tuple[str, ...]) -> VerifyReport:
     problems: list[str] = []
     try:
         sidecar = read_sidecar(bag)
@@ -383,3 +390,28 @@ def decoded(bag: Path, topics: tuple[str, ...]) -> Iterator[tuple[str, int, Any]
                 yield conn.topic, t, reader.deserialize(raw, conn.msgtype)
     except (AnyReaderError, ReaderError, OSError, KeyError, ValueError, struct.error) as e:
         raise _open_error(bag, e) from None
+
+
+def format_info(info: BagInfo) -> str:
+    """Human-readable `bag info`."""
+    lines = [f"bag:       {info.path}",
+             f"size:      {info.size_bytes / 1e6:.1f} MB ({info.storage}, "
+             f"{info.compression} chunks)",
+             f"duration:  {info.duration_s:.3f} s sim time",
+             f"messages:  {sum(t.count for t in info.topics)}"]
+    s = info.summary
+    if s is not None:
+        outcome = "-" if s.success is None else ("success" if s.success else "failure")
+        lines += [f"episode:   {s.episode_id} [{s.kind.value}] seed={s.seed} "
+                  f"split={s.split.value} status={s.status.value}",
+                  f"target:    {s.target}", f"task:      {s.instruction}",
+                  f"outcome:   {outcome} score={s.score}"]
+        t0 = s.start_ns
+        stages = "  ".join(f"{seg.stage.value} {(seg.start_ns - t0) / 1e9:.2f}-"
+                           f"{(seg.end_ns - t0) / 1e9:.2f}s" for seg in s.segments)
+        lines.append(f"stages:    {stages or '-'}")
+    width = max(len(t.name) for t in info.topics) if info.topics else 10
+    lines.append("topics:")
+    for t in info.topics:
+        lines.append(f"  {t.name:<{width}}  {t.count:>7}  {t.rate_hz:8.2f} Hz  {t.type}")
+    return "\n".join(lines)
