@@ -7,14 +7,12 @@ from dataclasses import dataclass, fields
 from enum import StrEnum
 from pathlib import Path
 
-import yaml
-
 from craft_ros.catalog import resolve_objects
 from craft_ros.errors import ConfigError
 from craft_ros.grasp_planning import GraspSelection
 from craft_ros.task import Init
 from craft_ros.types import Split
-from runs.experiment_config import ExperimentConfig
+from runs.experiment_config import ExperimentConfig, read_mapping
 
 MIN_SEEN_TRIALS = 30  # the seen-object policy's interval must say something
 BUDGET_MIN = 18.0  # the estimate of a fresh demo on 2 cores must stay below this
@@ -103,17 +101,7 @@ class DemoConfig:
     @staticmethod
     def load(path: Path) -> DemoConfig:
         """Read a YAML config; ConfigError naming the file and the problem."""
-        try:
-            data = yaml.safe_load(Path(path).read_text())
-        except OSError as e:
-            raise ConfigError(f"cannot read {path}: {e.strerror}") from None
-        except yaml.YAMLError:
-            raise ConfigError(f"{path}: invalid YAML") from None
-        if not isinstance(data, dict):
-            raise ConfigError(f"{path}: top level must be a mapping")
-        unknown = sorted(set(data) - {f.name for f in fields(DemoConfig)})
-        if unknown:
-            raise ConfigError(f"{path}: unknown keys {unknown}")
+        data = read_mapping(path, {f.name for f in fields(DemoConfig)})
         try:
             if "tasks" in data:
                 v = data["tasks"]

@@ -20,6 +20,23 @@ SRP_SEED_BASE = 500_000  # SRP-only scenes: far from full-stage (0..) and evalua
 OBJECT_SEED_STRIDE = 10_000  # each object's scenes from its own seed range
 
 
+def read_mapping(path: Path, known: set[str]) -> dict[str, Any]:
+    """A YAML config file's top-level mapping; ConfigError naming the file and the problem
+    (unreadable, not YAML, not a mapping, keys outside known)."""
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except OSError as e:
+        raise ConfigError(f"cannot read {path}: {e.strerror}") from None
+    except yaml.YAMLError:
+        raise ConfigError(f"{path}: invalid YAML") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: top level must be a mapping")
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ConfigError(f"{path}: unknown keys {unknown}")
+    return data
+
+
 @dataclass(frozen=True)
 class ExperimentConfig:
     """An experiment; loaded from YAML (every field optional but tasks and n1)."""
@@ -98,18 +115,8 @@ class ExperimentConfig:
     @staticmethod
     def load(path: Path) -> ExperimentConfig:
         """Read a YAML config; ConfigError naming the problem."""
-        try:
-            data = yaml.safe_load(Path(path).read_text())
-        except OSError as e:
-            raise ConfigError(f"cannot read {path}: {e.strerror}") from None
-        except yaml.YAMLError:
-            raise ConfigError(f"{path}: invalid YAML") from None
-        if not isinstance(data, dict):
-            raise ConfigError(f"{path}: top level must be a mapping")
-        known = {f for f in ExperimentConfig.__dataclass_fields__ if f != "extra"}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ConfigError(f"{path}: unknown keys {unknown}")
+        data = read_mapping(path, {f for f in ExperimentConfig.__dataclass_fields__
+                                   if f != "extra"})
         try:
             for key in ("tasks", "arms", "mixture_p", "train_seeds", "n1", "upper_n1"):
                 if key in data:
