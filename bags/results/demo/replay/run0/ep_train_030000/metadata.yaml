@@ -4,10 +4,10 @@ rosbag2_bagfile_information:
   relative_file_paths:
   - ep_train_030000.mcap
   duration:
-    nanoseconds: 8050000000
+    nanoseconds: 8058333333
   starting_time:
     nanoseconds_since_epoch: 1350000000
-  message_count: 5110
+  message_count: 5122
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -30,7 +30,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-    message_count: 967
+    message_count: 968
   - topic_metadata:
       name: /joint_states
       type: sensor_msgs/msg/JointState
@@ -52,7 +52,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 967
+    message_count: 968
   - topic_metadata:
       name: /ee_pose
       type: geometry_msgs/msg/PoseStamped
@@ -74,7 +74,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-    message_count: 967
+    message_count: 968
   - topic_metadata:
       name: /camera/table/color/image_raw
       type: sensor_msgs/msg/Image
@@ -96,7 +96,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 241
+    message_count: 242
   - topic_metadata:
       name: /camera/table/depth/image_raw
       type: sensor_msgs/msg/Image
@@ -118,7 +118,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 241
+    message_count: 242
   - topic_metadata:
       name: /camera/table/color/camera_info
       type: sensor_msgs/msg/CameraInfo
@@ -140,7 +140,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_b3dfd68ff46c9d56c80fd3bd4ed22c7a4ddce8c8348f2f59c299e73118e7e275
-    message_count: 241
+    message_count: 242
   - topic_metadata:
       name: /camera/table/pose
       type: geometry_msgs/msg/PoseStamped
@@ -184,7 +184,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 241
+    message_count: 242
   - topic_metadata:
       name: /camera/wrist/depth/image_raw
       type: sensor_msgs/msg/Image
@@ -206,7 +206,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d31d41a9a4c4bc8eae9be757b0beed306564f7526c88ea6a4588fb9582527d47
-    message_count: 241
+    message_count: 242
   - topic_metadata:
       name: /camera/wrist/color/camera_info
       type: sensor_msgs/msg/CameraInfo
@@ -228,7 +228,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_b3dfd68ff46c9d56c80fd3bd4ed22c7a4ddce8c8348f2f59c299e73118e7e275
-    message_count: 241
+    message_count: 242
   - topic_metadata:
       name: /camera/wrist/pose
       type: geometry_msgs/msg/PoseStamped
@@ -250,7 +250,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-    message_count: 241
+    message_count: 242
   - topic_metadata:
       name: /tf
       type: tf2_msgs/msg/TFMessage
@@ -294,6 +294,28 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087
+    message_count: 1
+  - topic_metadata:
+      name: /robot_description
+      type: std_msgs/msg/String
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
     message_count: 1
   - topic_metadata:
       name: /arm/joint_trajectory
@@ -690,7 +712,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
-    message_count: 241
+    message_count: 242
   compression_format: ''
   compression_mode: ''
   files:
@@ -698,9 +720,9 @@ rosbag2_bagfile_information:
     starting_time:
       nanoseconds_since_epoch: 1350000000
     duration:
-      nanoseconds: 8050000000
-    message_count: 5110
+      nanoseconds: 8058333333
+    message_count: 5122
   custom_data:
-    craft.episode: '{"end_ns":9400000000,"episode_id":"ep_train_030000","info":{"approach":"relaxed_linear","attempt":0,"grasp_label":469,"grasp_selection":"top_down","host":"vm","lifted_m":0.0981,"message_counts":{"/arm/goal_trajectory":6,"/camera/table/color/camera_info":241,"/camera/table/color/image_raw":241,"/camera/table/depth/image_raw":241,"/camera/table/pose":1,"/camera/wrist/color/camera_info":241,"/camera/wrist/color/image_raw":241,"/camera/wrist/depth/image_raw":241,"/camera/wrist/pose":241,"/clock":967,"/craft/episode":2,"/craft/grasp/goal_record":1,"/craft/grasp/status_record":1,"/craft/instruction":1,"/craft/motion/goal_record":4,"/craft/motion/status_record":8,"/craft/stage":3,"/diagnostics":8,"/ee_pose":967,"/gripper/goal_width":2,"/joint_states":967,"/sim/objects":241,"/sim/scene":1,"/tf":242,"/tf_static":1},"planning_s":0.3895,"recorder_pid":8213,"retry":0,"wall_s":{"approach":10.066,"grasp":10.165,"transfer":7.561}},"instruction":"grab
-      the yellow can and drop it into the box","kind":"full","score":1.0,"seed":30000,"segments":[[1350000000,4366666666,"SRP"],[4366666666,7316666666,"PIP"],[7316666666,9400000000,"SRP"]],"split":"train","start_ns":1350000000,"status":"complete","success":true,"target":"yellow_can"}'
+    craft.episode: '{"end_ns":9408333333,"episode_id":"ep_train_030000","info":{"approach":"relaxed_linear","attempt":0,"grasp_label":469,"grasp_selection":"top_down","host":"vm","lifted_m":0.0981,"message_counts":{"/arm/goal_trajectory":6,"/camera/table/color/camera_info":242,"/camera/table/color/image_raw":242,"/camera/table/depth/image_raw":242,"/camera/table/pose":1,"/camera/wrist/color/camera_info":242,"/camera/wrist/color/image_raw":242,"/camera/wrist/depth/image_raw":242,"/camera/wrist/pose":242,"/clock":968,"/craft/episode":2,"/craft/grasp/goal_record":1,"/craft/grasp/status_record":1,"/craft/instruction":1,"/craft/motion/goal_record":4,"/craft/motion/status_record":8,"/craft/stage":3,"/diagnostics":8,"/ee_pose":968,"/gripper/goal_width":2,"/joint_states":968,"/robot_description":1,"/sim/objects":242,"/sim/scene":1,"/tf":242,"/tf_static":1},"planning_s":0.3383,"recorder_pid":23724,"retry":0,"wall_s":{"approach":4.066,"grasp":3.805,"transfer":5.06}},"instruction":"grab
+      the yellow can and drop it into the box","kind":"full","score":1.0,"seed":30000,"segments":[[1350000000,4366666666,"SRP"],[4366666666,7325000000,"PIP"],[7325000000,9408333333,"SRP"]],"split":"train","start_ns":1350000000,"status":"complete","success":true,"target":"yellow_can"}'
   ros_distro: jazzy
