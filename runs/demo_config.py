@@ -12,7 +12,7 @@ from craft_ros.errors import ConfigError
 from craft_ros.grasp_planning import GraspSelection
 from craft_ros.task import Init
 from craft_ros.types import Split
-from runs.experiment_config import ExperimentConfig, read_mapping
+from runs.experiment_config import ExperimentConfig, enum_member, read_mapping
 
 MIN_SEEN_TRIALS = 30  # the seen-object policy's interval must say something
 BUDGET_MIN = 18.0  # the estimate of a fresh demo on 2 cores must stay below this
@@ -108,7 +108,7 @@ class DemoConfig:
                 data["tasks"] = tuple(v) if isinstance(v, list) else (v,)
             for key, enum in ENUM_KEYS.items():
                 if key in data:
-                    data[key] = _member(enum, key, data[key])
+                    data[key] = enum_member(enum, key, data[key])
             if "study" in data:
                 data["study"] = Path(str(data["study"]))
             return DemoConfig(**data)
@@ -120,11 +120,3 @@ class DemoConfig:
 
 ENUM_KEYS: dict[str, type[StrEnum]] = {
     "seen_split": Split, "srp_split": Split, "eval_init": Init, "grasps": GraspSelection}
-
-
-def _member(enum: type[StrEnum], key: str, value: object) -> StrEnum:
-    try:
-        return enum(str(value))
-    except ValueError:
-        raise ConfigError(f"{key} must be one of {', '.join(m.value for m in enum)}, "
-                          f"got {value!r}") from None

@@ -124,7 +124,7 @@ class ExperimentConfig:
                     data[key] = tuple(v) if isinstance(v, list) else (v,)
             for key, enum in ENUM_KEYS.items():
                 if data.get(key) is not None:
-                    data[key] = _member(enum, key, data[key])
+                    data[key] = enum_member(enum, key, data[key])
             return ExperimentConfig(**data)
         except (TypeError, ValueError) as e:
             raise ConfigError(f"{path}: {e}") from None
@@ -135,7 +135,8 @@ ENUM_KEYS: dict[str, type[StrEnum]] = {
     "policy": PolicyKind, "grasps": GraspSelection, "eval_init": Init}
 
 
-def _member(enum: type[StrEnum], key: str, value: object) -> StrEnum:
+def enum_member(enum: type[StrEnum], key: str, value: object) -> StrEnum:
+    """A config value as a member of enum; ConfigError naming the key and the choices."""
     try:
         return enum(str(value))
     except ValueError:

@@ -28,7 +28,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from craft_ros.view import STATUS_CHANNEL, Shape, compressed_topic
 from msgs_py import contract as c
-from nodes.viewer_node import marker_array
+from nodes.viewer_messages import marker_array
 from tests.conftest import Probe, wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
